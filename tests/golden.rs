@@ -1,0 +1,77 @@
+//! Golden metrics: every shipped scenario, run as a user runs it (`surgbench run FILE --json`),
+//! prints exactly the metrics committed in `tests/golden/NAME.json`, byte for byte.
+//!
+//! They guard behaviour across refactors. An intended model change regenerates them, in a
+//! commit of its own that says why:
+//!
+//! ```sh
+//! SURGBENCH_BLESS=1 cargo test --release --test golden
+//! ```
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `scenarios/*.toml`, sorted.
+fn shipped() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(repo().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn metrics_json(scenario: &std::path::Path) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(["run".as_ref(), scenario.as_os_str(), "--json".as_ref()])
+        .current_dir(repo())
+        .output()
+        .expect("the binary runs");
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        scenario.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).expect("UTF-8 JSON")
+}
+
+#[test]
+fn shipped_scenarios_print_their_golden_metrics() {
+    let bless = std::env::var_os("SURGBENCH_BLESS").is_some();
+    let scenarios = shipped();
+    assert!(scenarios.len() >= 5, "shipped scenarios: {scenarios:?}");
+    let mut differ = Vec::new();
+    for s in &scenarios {
+        let name = s.file_stem().unwrap().to_string_lossy().into_owned();
+        let golden = repo().join("tests/golden").join(format!("{name}.json"));
+        let now = metrics_json(s);
+        if bless {
+            std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
+            std::fs::write(&golden, &now).unwrap();
+            continue;
+        }
+        let want = std::fs::read_to_string(&golden)
+            .unwrap_or_else(|e| panic!("{}: {e} (bless with SURGBENCH_BLESS=1)", golden.display()));
+        if now != want {
+            let line = now
+                .lines()
+                .zip(want.lines())
+                .position(|(a, b)| a != b)
+                .unwrap_or(now.lines().count().min(want.lines().count()));
+            differ.push(format!(
+                "{name}: differs from {} first at line {}:\n  now:    {}\n  golden: {}",
+                golden.display(),
+                line + 1,
+                now.lines().nth(line).unwrap_or("<end>"),
+                want.lines().nth(line).unwrap_or("<end>")
+            ));
+        }
+    }
+    assert!(differ.is_empty(), "{}", differ.join("\n"));
+}
