@@ -19,12 +19,14 @@ fn repetition(c: &mut Criterion) {
         "teleop_haptic.toml",
     ] {
         let s = surgbench::scenario::load(&root.join("scenarios").join(name)).unwrap();
+        let model = surgbench::run::Model::compile(&s).unwrap();
         group.bench_function(format!("one repetition (10 s simulated), {name}"), |b| {
-            b.iter(|| surgbench::sim::run_once(&s, 1).unwrap())
+            b.iter(|| surgbench::run::run_once(&model, 1).unwrap())
         });
     }
     // The same repetition recorded to a rerun file (issue 4): the cost of recording.
     let s = surgbench::scenario::load(&root.join("scenarios/paper_assisted.toml")).unwrap();
+    let model = surgbench::run::Model::compile(&s).unwrap();
     let out = std::env::temp_dir().join(format!("surgbench-bench-{}.rrd", std::process::id()));
     let opts = surgbench::record::RecordOptions {
         path: out.clone(),
@@ -32,7 +34,7 @@ fn repetition(c: &mut Criterion) {
     };
     group.bench_function(
         "one repetition (10 s simulated), paper_assisted.toml, recorded",
-        |b| b.iter(|| surgbench::record::record_run(&s, 1, &opts).unwrap()),
+        |b| b.iter(|| surgbench::record::record_run(&model, 1, &opts).unwrap()),
     );
     let _ = std::fs::remove_file(&out);
     group.finish();

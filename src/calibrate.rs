@@ -9,8 +9,8 @@
 //! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it.
 
 use crate::output::UserError;
+use crate::run::{Model, RunOptions};
 use crate::scenario::{ControllerKind, LoadedScenario};
-use crate::sim;
 use serde::Serialize;
 
 /// The paper's unassisted figures (SPEC §4).
@@ -56,14 +56,17 @@ pub fn calibrate(
     s: &LoadedScenario,
     rounds: usize,
     repeats: u32,
-    progress: bool,
+    opts: &RunOptions<'_>,
 ) -> Result<Calibration, UserError> {
     let mut sc = s.clone();
     sc.scenario.controller.kind = ControllerKind::Locked;
     sc.scenario.respiration.amplitude_m = 0.0;
+    // Compiled once; each round changes only the operator, which every run reads afresh.
+    let mut model = Model::compile(&sc)?;
     let mut out = Vec::new();
     for _ in 0..rounds {
-        let r = sim::run_scenario(&sc, CALIBRATION_SEED, repeats, progress)?;
+        let r = crate::run::run_scenario(&model, CALIBRATION_SEED, repeats, opts, None)?;
+        let sc = &mut model.scenario;
         let d = sc.scenario.operator.drift_rms_m;
         let round = Round {
             drift_rms_mm: [d[1] * 1e3, d[2] * 1e3],
@@ -71,15 +74,15 @@ pub fn calibrate(
             horizontal_mm: r.horizontal_mm.mean,
             combined_mm: r.combined_mm.mean,
         };
-        if progress {
-            eprintln!(
+        if let Some(bar) = opts.progress {
+            bar.println(format!(
                 "drift RMS y {:.3} mm, z {:.3} mm → depth {:.3} mm, horizontal {:.3} mm, combined {:.3} mm",
                 round.drift_rms_mm[0],
                 round.drift_rms_mm[1],
                 round.depth_mm,
                 round.horizontal_mm,
                 round.combined_mm
-            );
+            ));
         }
         let op = &mut sc.scenario.operator;
         if round.horizontal_mm > 0.0 {

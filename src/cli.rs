@@ -57,24 +57,24 @@ fn run_inspect(a: &InspectArgs) -> Result<(), UserError> {
     if a.json {
         return print_json(&i);
     }
-    println!("{}: application '{}'", a.file.display(), i.application_id);
+    crate::outln!("{}: application '{}'", a.file.display(), i.application_id);
     match i.time_range_s {
-        Some((t0, t1)) => println!("sim_time {t0:.3} … {t1:.3} s"),
-        None => println!("no sim_time data"),
+        Some((t0, t1)) => crate::outln!("sim_time {t0:.3} … {t1:.3} s"),
+        None => crate::outln!("no sim_time data"),
     }
-    println!(
+    crate::outln!(
         "{} decimated frames ({}), {} burr samples ({})",
         i.frames,
         crate::record::FRAME_ENTITY,
         i.burr_samples,
         crate::record::BURR_TASK_ENTITY
     );
-    println!("{:<36} {:>8} {:>7}", "entity", "rows", "static");
+    crate::outln!("{:<36} {:>8} {:>7}", "entity", "rows", "static");
     for (name, e) in &i.entities {
-        println!("{name:<36} {:>8} {:>7}", e.rows, e.static_rows);
+        crate::outln!("{name:<36} {:>8} {:>7}", e.rows, e.static_rows);
     }
     if let Some(m) = &i.master {
-        println!(
+        crate::outln!(
             "master arm: {} links, {} frames, {} torque samples, largest |τ| {:.3} / {:.3} / {:.3} N·m (limit {}), largest haptic force {:.2} N",
             m.links.len(),
             m.frames,
@@ -88,7 +88,7 @@ fn run_inspect(a: &InspectArgs) -> Result<(), UserError> {
         );
     }
     if let Some(e) = &i.recomputed {
-        println!(
+        crate::outln!(
             "recomputed from the recorded trace: depth {:.4} mm, horizontal {:.4} mm, combined {:.4} mm ({} samples)",
             e.depth_mm, e.horizontal_mm, e.combined_mm, e.samples
         );
@@ -99,7 +99,7 @@ fn run_inspect(a: &InspectArgs) -> Result<(), UserError> {
         .and_then(|v| v.get("run")?.get("errors").cloned())
     {
         let g = |k: &str| r.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-        println!(
+        crate::outln!(
             "stored by the run:                  depth {:.4} mm, horizontal {:.4} mm, combined {:.4} mm",
             g("depth_mm"),
             g("horizontal_mm"),
@@ -399,7 +399,7 @@ fn warn_outside(names: &[&str], x: &[f64], bounds: &[(f64, f64)]) {
 fn print_json<T: Serialize>(v: &T) -> Result<(), UserError> {
     let s = serde_json::to_string_pretty(v)
         .map_err(|e| UserError::failure(format!("cannot encode JSON: {e}")))?;
-    println!("{s}");
+    crate::outln!("{s}");
     Ok(())
 }
 
@@ -452,7 +452,7 @@ fn analyze_handheld(a: &AnalyzeHandheld) -> Result<(), UserError> {
     if a.json {
         return print_json(&reports);
     }
-    println!(
+    crate::outln!(
         "handheld robot H: r = {} mm, R = {} mm, L = {} mm (tool offset e = {:.3} mm, stroke {} mm)",
         a.geometry.r,
         a.geometry.big_r,
@@ -460,37 +460,38 @@ fn analyze_handheld(a: &AnalyzeHandheld) -> Result<(), UserError> {
         g.e_m * 1e3,
         g.stroke_m * 1e3
     );
-    println!(
+    crate::outln!(
         "occupied space V_R (eq. 21) = {:.4e} mm³",
         reports[0].occupied_mm3
     );
     for rep in &reports {
-        println!(
+        crate::outln!(
             "γ reading {:<13} γmax {:>5.1}°  LTI > {}",
             rep.model.gamma_reading,
             rep.model.gamma_max_rad.to_degrees(),
             rep.model.lti_min
         );
-        println!(
+        crate::outln!(
             "  V_w Monte Carlo (eq. 19, N₀ = {}, seed {}) = {:.4e} ± {:.0} mm³ (1 s.e.)",
             rep.monte_carlo.samples,
             rep.monte_carlo.seed,
             rep.monte_carlo.volume_mm3,
             rep.monte_carlo.std_error_mm3
         );
-        println!(
+        crate::outln!(
             "  V_w quadrature (h = {} mm, exact in z)     = {:.4e} mm³ (at 2h: {:.4e})",
             rep.quadrature.h_m * 1e3,
             rep.quadrature.volume_mm3,
             rep.quadrature.volume_2h_mm3
         );
-        println!(
+        crate::outln!(
             "  η = V_w / V_R = {:.4} (quadrature), {:.4} (Monte Carlo)",
-            rep.eta, rep.eta_monte_carlo
+            rep.eta,
+            rep.eta_monte_carlo
         );
         let lo = rep.quadrature.bbox_lo_m.map(|v| v * 1e3);
         let hi = rep.quadrature.bbox_hi_m.map(|v| v * 1e3);
-        println!(
+        crate::outln!(
             "  good workspace spans x {:.1}…{:.1}, y {:.1}…{:.1}, z {:.1}…{:.1} mm{}",
             lo[0],
             hi[0],
@@ -505,7 +506,7 @@ fn analyze_handheld(a: &AnalyzeHandheld) -> Result<(), UserError> {
             }
         );
     }
-    println!("paper (initial design, γmax 15°): V_w = 1.62e4 mm³, V_R = 1.50e5 mm³");
+    crate::outln!("paper (initial design, γmax 15°): V_w = 1.62e4 mm³, V_R = 1.50e5 mm³");
     Ok(())
 }
 
@@ -554,25 +555,28 @@ fn analyze_master(a: &AnalyzeMaster) -> Result<(), UserError> {
             indices: &mi,
         });
     }
-    println!(
+    crate::outln!(
         "master arm M: a2 = {} mm, a3 = {} mm, a4 = {} mm",
-        a.geometry.a2, a.geometry.a3, a.geometry.a4
+        a.geometry.a2,
+        a.geometry.a3,
+        a.geometry.a4
     );
-    println!("model: {}", ma::describe(&opts));
-    println!("  global conditioning index η = mean 1/κ = {:.4}", mi.gci);
-    println!("  fluctuation σ                          = {:.4}", mi.sigma);
-    println!("  comprehensive index f = η − σ          = {:.4}", mi.f);
-    println!(
+    crate::outln!("model: {}", ma::describe(&opts));
+    crate::outln!("  global conditioning index η = mean 1/κ = {:.4}", mi.gci);
+    crate::outln!("  fluctuation σ                          = {:.4}", mi.sigma);
+    crate::outln!("  comprehensive index f = η − σ          = {:.4}", mi.f);
+    crate::outln!(
         "  samples: poor (1/κ < 0.2) {:.1} %, medium {:.1} %, good (≥ 0.5) {:.1} %",
         mi.frac_poor * 100.0,
         mi.frac_medium * 100.0,
         mi.frac_good * 100.0
     );
-    println!(
+    crate::outln!(
         "  good-dexterity volume (1/κ ≥ 0.5) = {:.4e} mm³ of {:.4e} mm³ reachable",
-        mi.good_volume_mm3, mi.reachable_volume_mm3
+        mi.good_volume_mm3,
+        mi.reachable_volume_mm3
     );
-    println!("paper (initial design 250/175/100): f_b = 0.3315");
+    crate::outln!("paper (initial design 250/175/100): f_b = 0.3315");
     Ok(())
 }
 
@@ -681,9 +685,9 @@ fn run_optimizers(task: Task<'_>, opt: &OptimizerArgs) -> Result<(), UserError> 
     if opt.json {
         return print_json(&out);
     }
-    println!("{robot}: {model}");
+    crate::outln!("{robot}: {model}");
     for r in &results {
-        println!(
+        crate::outln!(
             "{} (seed {}, {} evaluations): best {} = {} → {quality_name} = {:.5}",
             r.optimizer,
             r.seed,
@@ -692,22 +696,24 @@ fn run_optimizers(task: Task<'_>, opt: &OptimizerArgs) -> Result<(), UserError> 
             fmt_vec(&r.best_x),
             to_quality(r.best_f)
         );
-        println!("  generation  best fitness  mean fitness");
+        crate::outln!("  generation  best fitness  mean fitness");
         let step = (r.history.len() / 10).max(1);
         for h in r.history.iter().step_by(step) {
-            println!("  {:>10}  {:>12.6}  {:>12.6}", h.generation, h.best, h.mean);
+            crate::outln!("  {:>10}  {:>12.6}  {:>12.6}", h.generation, h.best, h.mean);
         }
         if let Some(last) = r.history.last() {
-            println!(
+            crate::outln!(
                 "  {:>10}  {:>12.6}  {:>12.6}",
-                last.generation, last.best, last.mean
+                last.generation,
+                last.best,
+                last.mean
             );
         }
     }
     if let Some(v) = verdict {
-        println!("{v}");
+        crate::outln!("{v}");
     }
-    println!("wrote {} (CSV per optimiser, PNG, JSON)", dir.display());
+    crate::outln!("wrote {} (CSV per optimiser, PNG, JSON)", dir.display());
     Ok(())
 }
 
@@ -790,8 +796,8 @@ fn run_reproduce(a: &ReproduceArgs) -> Result<(), UserError> {
     if a.json {
         return print_json(&rep);
     }
-    print!("{}", reproduce::render_table(&rep.rows));
-    println!("({:.1} s)", t.elapsed().as_secs_f64());
+    crate::out!("{}", reproduce::render_table(&rep.rows));
+    crate::outln!("({:.1} s)", t.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -846,6 +852,10 @@ struct RunArgs {
     /// task-frame burr trace and the path errors are recorded at every physics step.
     #[arg(long, default_value_t = crate::record::DEFAULT_RATE_HZ)]
     record_rate_hz: f64,
+    /// For tests of the divergence guard: a non-finite force on the tool at this physics step
+    /// of every repetition (the run must stop with exit code 3).
+    #[arg(long, hide = true)]
+    inject_nan_step: Option<usize>,
 }
 
 fn run_run(a: &RunArgs) -> Result<(), UserError> {
@@ -870,10 +880,27 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
             a.record_rate_hz
         )));
     }
+    let models: Vec<crate::run::Model> = loaded
+        .iter()
+        .map(crate::run::Model::compile)
+        .collect::<Result<_, _>>()?;
+    let plan: Vec<(u64, u32)> = models
+        .iter()
+        .map(|m| {
+            let sc = &m.scenario.scenario;
+            (a.seed.unwrap_or(sc.seed), a.repeats.unwrap_or(sc.repeats))
+        })
+        .collect();
+    let total: u64 = models
+        .iter()
+        .zip(&plan)
+        .map(|(m, (_, r))| m.rates.total_steps() as u64 * *r as u64)
+        .sum();
+    let bar = step_bar(total, !a.quiet && !a.json);
     let mut results = Vec::new();
-    for s in &loaded {
-        let seed = a.seed.unwrap_or(s.scenario.seed);
-        let repeats = a.repeats.unwrap_or(s.scenario.repeats);
+    for (model, &(seed, repeats)) in models.iter().zip(&plan) {
+        let s = &model.scenario;
+        bar.set_message(s.scenario.name.clone());
         let record = a
             .record
             .clone()
@@ -882,31 +909,99 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
                 path,
                 rate_hz: a.record_rate_hz,
             });
-        results.push(crate::sim::run_scenario_recorded(
-            s,
-            seed,
-            repeats,
-            !a.quiet && !a.json,
-            record.as_ref(),
-        )?);
+        let mut recorder = match &record {
+            Some(r) => {
+                install_interrupt_handler();
+                Some(crate::record::Recorder::new(s, r)?)
+            }
+            None => None,
+        };
+        let opts = crate::run::RunOptions {
+            interrupt: &INTERRUPT,
+            progress: Some(&bar),
+            inject_nan_at_step: a.inject_nan_step,
+        };
+        let first = recorder
+            .as_mut()
+            .map(|r| r as &mut (dyn crate::run::Observer + Send));
+        let result = crate::run::run_scenario(model, seed, repeats, &opts, first);
+        if result.is_err() {
+            bar.finish_and_clear();
+        }
+        results.push(result?);
         if let Some(r) = &record {
             if !a.json {
-                eprintln!("recorded seed {seed} to {}", r.path.display());
+                bar.suspend(|| eprintln!("recorded seed {seed} to {}", r.path.display()));
             }
         }
     }
+    bar.finish_and_clear();
     if a.json {
         return print_json(&results);
     }
-    let refs: Vec<&crate::sim::ScenarioResult> = results.iter().collect();
-    print!("{}", crate::report::metrics_table(&refs));
+    let refs: Vec<&crate::run::ScenarioResult> = results.iter().collect();
+    crate::out!("{}", crate::report::metrics_table(&refs));
     if a.per_run {
         for r in &results {
-            println!("\n{} ({})", r.scenario, r.controller);
-            print!("{}", crate::report::runs_table(r));
+            crate::outln!("\n{} ({})", r.scenario, r.controller);
+            crate::out!("{}", crate::report::runs_table(r));
         }
     }
     Ok(())
+}
+
+/// Set by the Ctrl-C handler: every running simulation stops at its next step (a recording
+/// is then completed under `NAME.interrupted.rrd`).
+pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Installs a SIGINT (Ctrl-C) handler that sets [`INTERRUPT`], so that a recorded run stops at
+/// its next step and its file is completed; a second Ctrl-C exits at once.
+pub fn install_interrupt_handler() {
+    #[cfg(unix)]
+    {
+        extern "C" fn on_sigint(_: libc::c_int) {
+            use std::sync::atomic::Ordering;
+            if INTERRUPT.swap(true, Ordering::SeqCst) {
+                // SAFETY: `_exit` is async-signal-safe.
+                unsafe { libc::_exit(crate::run::INTERRUPTED_CODE) };
+            }
+        }
+        // SAFETY: the handler only touches an atomic and calls `_exit`, both async-signal-safe.
+        unsafe {
+            libc::signal(
+                libc::SIGINT,
+                on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            );
+        }
+    }
+}
+
+/// Work that takes longer than this (s) shows its progress bar.
+const BAR_AFTER_S: u64 = 2;
+
+/// A progress bar over `total` physics steps on standard error: drawn only when `show`, when
+/// standard error is a terminal (indicatif's draw target hides itself otherwise), and only
+/// once the work has taken [`BAR_AFTER_S`] (short runs print nothing extra).
+fn step_bar(total: u64, show: bool) -> indicatif::ProgressBar {
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg:24} [{bar:30}] {percent:>3}% of the simulated steps, {elapsed} (ETA {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let b = bar.clone();
+    std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_secs(BAR_AFTER_S));
+        if !b.is_finished() {
+            b.set_draw_target(ProgressDrawTarget::stderr());
+        }
+    });
+    bar
 }
 
 #[derive(Args, Debug)]
@@ -944,7 +1039,20 @@ fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
         .iter()
         .map(|f| crate::scenario::load(f).map(|l| (f.clone(), l.text)))
         .collect::<Result<_, _>>()?;
-    let c = crate::calibrate::calibrate(&s, a.rounds, a.repeats, !a.quiet && !a.json)?;
+    let steps = (s.scenario.duration_s * s.scenario.physics.rate_hz).round() as u64;
+    let bar = step_bar(
+        steps * a.repeats as u64 * a.rounds as u64,
+        !a.quiet && !a.json,
+    );
+    bar.set_message("calibration");
+    let opts = crate::run::RunOptions {
+        interrupt: &crate::run::NEVER,
+        progress: Some(&bar),
+        inject_nan_at_step: None,
+    };
+    let c = crate::calibrate::calibrate(&s, a.rounds, a.repeats, &opts);
+    bar.finish_and_clear();
+    let c = c?;
     let block = crate::calibrate::operator_block(&c);
     for (f, text) in &targets {
         let new = crate::calibrate::replace_block(text, &block);
@@ -954,20 +1062,24 @@ fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
     if a.json {
         return print_json(&c);
     }
-    println!(
+    crate::outln!(
         "fitted on the unassisted figures (depth 0.77 mm, horizontal 1.08 mm), seeds {}…{}:",
         c.seed,
         c.seed + c.repeats as u64 - 1
     );
     for r in &c.rounds {
-        println!(
+        crate::outln!(
             "  drift RMS y {:.3} mm, z {:.3} mm → depth {:.3}, horizontal {:.3}, combined {:.3} mm",
-            r.drift_rms_mm[0], r.drift_rms_mm[1], r.depth_mm, r.horizontal_mm, r.combined_mm
+            r.drift_rms_mm[0],
+            r.drift_rms_mm[1],
+            r.depth_mm,
+            r.horizontal_mm,
+            r.combined_mm
         );
     }
-    print!("{block}");
+    crate::out!("{block}");
     for (f, _) in &targets {
-        println!("wrote the block into {}", f.display());
+        crate::outln!("wrote the block into {}", f.display());
     }
     Ok(())
 }

@@ -10,11 +10,14 @@
 //! * [`sensors`]: the optical tracker and the slider encoders.
 //! * [`models`]: the URDF of both robots, their meshes and the bone block mesh.
 //! * [`bone`]: the bone block as parry voxels, the cutting model and the safety boundary.
-//! * [`world`]: rapier worlds of both robots; [`convert`]: glam ↔ nalgebra.
-//! * [`scenario`]: TOML scenario files; [`sim`]: one grinding run; [`metrics`]: the paper's
-//!   errors; [`calibrate`]: the operator fit on unassisted figures; [`report`]: text tables.
+//! * [`world`]: rapier worlds of both robots; [`convert`]: glam ↔ nalgebra; [`actuators`]:
+//!   slider drives, position loops, capstans.
+//! * [`scenario`]: TOML scenario files; [`run`]: the model a scenario compiles to and the one
+//!   loop of every grinding run; [`metrics`]: the paper's errors; [`calibrate`]: the operator fit
+//!   on unassisted figures; [`report`]: text tables; [`record`]: rerun recordings.
 //! * [`cli`]: the command line; [`output`]: atomic file writes and user-facing errors.
 
+pub mod actuators;
 pub mod analysis;
 pub mod bone;
 pub mod calibrate;
@@ -30,8 +33,7 @@ pub mod plot;
 pub mod record;
 pub mod report;
 pub mod reproduce;
+pub mod run;
 pub mod scenario;
 pub mod sensors;
-pub mod sim;
-pub mod teleop;
 pub mod world;

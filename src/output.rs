@@ -80,6 +80,38 @@ pub fn ensure_parent(path: &Path) -> Result<(), UserError> {
     }
 }
 
+/// Writes to standard output. A closed pipe (`surgbench inspect F | head -1`) ends the process
+/// quietly with exit code 0, as ripgrep does; any other write error exits with code 1.
+pub fn stdout(args: fmt::Arguments<'_>) {
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|_| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to standard output: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// `println!` through [`stdout`]: a closed pipe ends the process quietly.
+#[macro_export]
+macro_rules! outln {
+    () => {
+        $crate::output::stdout(format_args!("\n"))
+    };
+    ($($t:tt)*) => {
+        $crate::output::stdout(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
+/// `print!` through [`stdout`]: a closed pipe ends the process quietly.
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => {
+        $crate::output::stdout(format_args!($($t)*))
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,7 +3,7 @@
 use crate::calibrate::{
     PAPER_UNASSISTED_COMBINED_MM, PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM,
 };
-use crate::sim::ScenarioResult;
+use crate::run::ScenarioResult;
 use std::fmt::Write as _;
 
 /// The metrics table of one or more scenario results, side by side.
@@ -77,12 +77,12 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
             "out-of-range"
         );
         for r in teleop {
-            let ms: Vec<&crate::teleop::TeleopMetrics> =
+            let ms: Vec<&crate::run::TeleopMetrics> =
                 r.runs.iter().filter_map(|x| x.teleop.as_ref()).collect();
-            let max = |f: fn(&crate::teleop::TeleopMetrics) -> f64| {
+            let max = |f: fn(&crate::run::TeleopMetrics) -> f64| {
                 ms.iter().map(|m| f(m)).fold(0.0, f64::max)
             };
-            let mean = |f: fn(&crate::teleop::TeleopMetrics) -> f64| {
+            let mean = |f: fn(&crate::run::TeleopMetrics) -> f64| {
                 ms.iter().map(|m| f(m)).sum::<f64>() / ms.len().max(1) as f64
             };
             let _ = writeln!(

@@ -82,7 +82,7 @@ pub struct MasterSection {
     pub reference_deg: [f64; 3],
     /// The capstan drives of J1, J2, J3 (one set of parameters for the three).
     #[serde(default)]
-    pub capstan: crate::world::capstan::CapstanParams,
+    pub capstan: crate::actuators::capstan::CapstanParams,
 }
 
 fn default_master_reference() -> [f64; 3] {
@@ -305,9 +305,6 @@ pub struct LoadedScenario {
     pub master_urdf_path: Option<PathBuf>,
     /// The hand trajectory to replay, loaded.
     pub hand_replay: Option<crate::disturbance::Replay>,
-    /// The voxelized bone, built by the first repetition and cloned by the others
-    /// ([`crate::sim::load_bone`]); it depends only on the `[bone]` section and its mesh.
-    pub bone_cache: std::sync::OnceLock<crate::bone::Bone>,
 }
 
 /// Collects validation messages as `key: message`.
@@ -572,7 +569,6 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
         bone_mesh_path,
         master_urdf_path,
         hand_replay,
-        bone_cache: std::sync::OnceLock::new(),
     })
 }
 

@@ -4,8 +4,8 @@
 
 use std::sync::OnceLock;
 use surgbench::calibrate::{PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM};
+use surgbench::run::{self, RunResult, ScenarioResult};
 use surgbench::scenario::{ControllerKind, LoadedScenario};
-use surgbench::sim::{self, RunResult, ScenarioResult};
 
 mod common;
 use common::{load, run};
@@ -97,8 +97,8 @@ fn unassisted_lies_within_the_calibration_band() {
 #[test]
 fn the_same_seed_gives_identical_metrics() {
     let s = load("paper_assisted.toml");
-    let a = sim::run_once(&s, 3).unwrap();
-    let b = sim::run_once(&s, 3).unwrap();
+    let a = run::run_once(&run::Model::compile(&s).unwrap(), 3).unwrap();
+    let b = run::run_once(&run::Model::compile(&s).unwrap(), 3).unwrap();
     assert_eq!(
         serde_json::to_string(&a).unwrap(),
         serde_json::to_string(&b).unwrap()
@@ -157,13 +157,18 @@ fn respiration_hurts_the_unassisted_operator_but_not_the_fixture() {
 fn removed_volume_matches_the_swept_burr_volume() {
     let s = load("paper_assisted.toml");
     let mut traj = Vec::new();
-    let result = sim::run_observed(&s, 1, &mut |f| {
-        if f.step % 5 == 0 {
-            traj.push((f.bone.inverse() * f.burr).coords);
-        }
-    })
+    let result = run::run_observed(
+        &run::Model::compile(&s).unwrap(),
+        1,
+        &run::RunOptions::default(),
+        &mut |f: &run::Frame<'_>| {
+            if f.step % 5 == 0 {
+                traj.push((f.bone.inverse() * f.burr).coords);
+            }
+        },
+    )
     .unwrap();
-    let bone = sim::load_bone(&s).unwrap();
+    let bone = run::Model::compile(&s).unwrap().bone;
     let radius = 0.5 * s.scenario.robot.burr_diameter_mm * 1e-3;
     // The entry hole at the start is part of both.
     let swept = surgbench::bone::swept_volume_m3(&traj, radius, bone.config(), 5e-5) * 1e9;

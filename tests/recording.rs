@@ -40,11 +40,12 @@ fn a_recording_reads_back_with_the_run_metrics() {
         path: out.clone(),
         rate_hz: 100.0,
     };
-    let run = record::record_run(&s, 1, &opts).expect("recorded run");
+    let run = record::record_run(&surgbench::run::Model::compile(&s).unwrap(), 1, &opts)
+        .expect("recorded run");
     assert!(out.exists());
     assert!(!temp_path(&out).exists(), "no temporary file left");
     // The recording does not change the run.
-    let plain = surgbench::sim::run_once(&s, 1).unwrap();
+    let plain = surgbench::run::run_once(&surgbench::run::Model::compile(&s).unwrap(), 1).unwrap();
     assert_eq!(plain.errors, run.errors);
 
     let i = record::inspect(&out).expect("reads back");
@@ -113,10 +114,11 @@ fn a_teleop_recording_shows_master_slave_and_forces() {
         path: out.clone(),
         rate_hz: 50.0,
     };
-    let run = record::record_run(&s, 1, &opts).expect("recorded teleoperated run");
+    let run = record::record_run(&surgbench::run::Model::compile(&s).unwrap(), 1, &opts)
+        .expect("recorded teleoperated run");
     assert!(out.exists());
     assert!(!temp_path(&out).exists(), "no temporary file left");
-    let plain = surgbench::sim::run_once(&s, 1).unwrap();
+    let plain = surgbench::run::run_once(&surgbench::run::Model::compile(&s).unwrap(), 1).unwrap();
     assert_eq!(
         plain.errors, run.errors,
         "the recording does not change the run"

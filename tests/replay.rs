@@ -42,8 +42,9 @@ fn a_replayed_offset_shows_unassisted_and_is_removed_assisted() {
     let locked = scenario::load(&scenario_with_replay(&d, "locked", &offset_line())).unwrap();
     let fixture =
         scenario::load(&scenario_with_replay(&d, "virtual_fixture", &offset_line())).unwrap();
-    let u = surgbench::sim::run_once(&locked, 1).unwrap();
-    let a = surgbench::sim::run_once(&fixture, 1).unwrap();
+    let u = surgbench::run::run_once(&surgbench::run::Model::compile(&locked).unwrap(), 1).unwrap();
+    let a =
+        surgbench::run::run_once(&surgbench::run::Model::compile(&fixture).unwrap(), 1).unwrap();
     // Unassisted, the burr follows the hand: 0.5 mm off to the side, give or take what the
     // cutting force pushes the handle.
     assert!(

@@ -8,8 +8,8 @@
 use controller::master::{self as mk, MasterGeometry};
 use nalgebra::{Isometry3, Point3};
 use std::sync::OnceLock;
-use surgbench::sim::{self, RunResult, ScenarioResult};
-use surgbench::world::capstan::{Capstan, CapstanParams};
+use surgbench::actuators::capstan::{Capstan, CapstanParams};
+use surgbench::run::{self, RunResult, ScenarioResult};
 use surgbench::world::master::MasterWorld;
 
 /// The acceptance bounds (not to be loosened).
@@ -48,7 +48,7 @@ fn runs() -> &'static Runs {
     })
 }
 
-fn teleop(r: &RunResult) -> &surgbench::teleop::TeleopMetrics {
+fn teleop(r: &RunResult) -> &surgbench::run::TeleopMetrics {
     r.teleop
         .as_ref()
         .expect("a teleoperated run reports the master's figures")
@@ -107,15 +107,20 @@ fn the_handle_travels_the_scaled_path_and_fk_holds_at_every_step() {
     let mut last = Point3::origin();
     let mut worst: f64 = 0.0;
     let mut steps = 0;
-    sim::run_observed(&s, 1, &mut |f| {
-        let m = f.master.expect("teleop frames carry the master");
-        let a = m.world.joint_angles();
-        let fk = mk::fk_position(&geom, a[0], a[1], a[2]);
-        worst = worst.max((m.handle.coords - fk).norm());
-        first.get_or_insert(m.handle);
-        last = m.handle;
-        steps += 1;
-    })
+    run::run_observed(
+        &run::Model::compile(&s).unwrap(),
+        1,
+        &run::RunOptions::default(),
+        &mut |f: &run::Frame<'_>| {
+            let m = f.master.expect("teleop frames carry the master");
+            let a = m.world.joint_angles();
+            let fk = mk::fk_position(&geom, a[0], a[1], a[2]);
+            worst = worst.max((m.handle.coords - fk).norm());
+            first.get_or_insert(m.handle);
+            last = m.handle;
+            steps += 1;
+        },
+    )
     .unwrap();
     let travel = (last - first.unwrap()).norm();
     eprintln!(
@@ -158,12 +163,17 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
         .capstan
         .joint_torque_limit_nm();
     let mut worst: f64 = 0.0;
-    let r = sim::run_observed(&s, 1, &mut |f| {
-        let m = f.master.unwrap();
-        for tau in m.torque {
-            worst = worst.max(tau.abs());
-        }
-    })
+    let r = run::run_observed(
+        &run::Model::compile(&s).unwrap(),
+        1,
+        &run::RunOptions::default(),
+        &mut |f: &run::Frame<'_>| {
+            let m = f.master.unwrap();
+            for tau in m.torque {
+                worst = worst.max(tau.abs());
+            }
+        },
+    )
     .unwrap();
     let m = teleop(&r);
     eprintln!(
@@ -258,10 +268,13 @@ fn rest_drift(deg: [f64; 3], gain: f64) -> f64 {
 fn the_same_seed_gives_the_same_metrics() {
     let mut s = load("teleop_haptic.toml");
     s.scenario.duration_s = 2.0;
-    let a = serde_json::to_string(&sim::run_once(&s, 7).unwrap()).unwrap();
-    let b = serde_json::to_string(&sim::run_once(&s, 7).unwrap()).unwrap();
+    let a = serde_json::to_string(&run::run_once(&run::Model::compile(&s).unwrap(), 7).unwrap())
+        .unwrap();
+    let b = serde_json::to_string(&run::run_once(&run::Model::compile(&s).unwrap(), 7).unwrap())
+        .unwrap();
     assert_eq!(a, b);
-    let c = serde_json::to_string(&sim::run_once(&s, 8).unwrap()).unwrap();
+    let c = serde_json::to_string(&run::run_once(&run::Model::compile(&s).unwrap(), 8).unwrap())
+        .unwrap();
     assert_ne!(a, c, "another seed gives another run");
 }
 
@@ -337,10 +350,15 @@ fn the_tremor_filter_removes_the_tremor_band_at_the_slave() {
         s.scenario.teleop.as_mut().unwrap().tremor_filter_hz = cutoff_hz;
         let mut y = Vec::new();
         let mut z = Vec::new();
-        sim::run_observed(&s, 1, &mut |f| {
-            y.push(f.burr_task.y);
-            z.push(f.burr_task.z);
-        })
+        run::run_observed(
+            &run::Model::compile(&s).unwrap(),
+            1,
+            &run::RunOptions::default(),
+            &mut |f: &run::Frame<'_>| {
+                y.push(f.burr_task.y);
+                z.push(f.burr_task.z);
+            },
+        )
         .unwrap();
         let band = [6.0, 12.0];
         band_rms(&y, 1000.0, band).hypot(band_rms(&z, 1000.0, band))

@@ -302,7 +302,16 @@ pub fn load_urdf(path: impl AsRef<Path>) -> Result<(urdf_rs::Robot, UrdfExtensio
 /// The handheld geometry a file of `surgbench model handheld` was generated for (from its
 /// `<surgbench:geometry robot="handheld" …>`), validated.
 pub fn handheld_geometry_of(path: impl AsRef<Path>) -> Result<HandheldGeometry, ModelError> {
-    let (d, file, element) = design_of(path.as_ref(), "handheld")?;
+    let (ext, file) = extensions_of(path.as_ref())?;
+    handheld_geometry_from(&ext, &file)
+}
+
+/// [`handheld_geometry_of`] from the extensions already read from `file`.
+pub fn handheld_geometry_from(
+    ext: &UrdfExtensions,
+    file: &str,
+) -> Result<HandheldGeometry, ModelError> {
+    let (d, file, element) = design_from(ext, file, "handheld")?;
     let get = |k: &str| field(&d, k, &file, &element);
     let g = HandheldGeometry {
         r_m: get("r_m")?,
@@ -322,7 +331,16 @@ pub fn handheld_geometry_of(path: impl AsRef<Path>) -> Result<HandheldGeometry, 
 
 /// The master geometry a file of `surgbench model master` was generated for.
 pub fn master_geometry_of(path: impl AsRef<Path>) -> Result<MasterGeometry, ModelError> {
-    let (d, file, element) = design_of(path.as_ref(), "master")?;
+    let (ext, file) = extensions_of(path.as_ref())?;
+    master_geometry_from(&ext, &file)
+}
+
+/// [`master_geometry_of`] from the extensions already read from `file`.
+pub fn master_geometry_from(
+    ext: &UrdfExtensions,
+    file: &str,
+) -> Result<MasterGeometry, ModelError> {
+    let (d, file, element) = design_from(ext, file, "master")?;
     let get = |k: &str| field(&d, k, &file, &element);
     Ok(MasterGeometry {
         a2_m: get("a2_m")?,
@@ -332,15 +350,24 @@ pub fn master_geometry_of(path: impl AsRef<Path>) -> Result<MasterGeometry, Mode
     })
 }
 
-fn design_of(path: &Path, robot: &str) -> Result<(DesignParameters, String, String), ModelError> {
+/// The extension elements of the URDF at `path`, and its name for errors.
+fn extensions_of(path: &Path) -> Result<(UrdfExtensions, String), ModelError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let ext = read_extensions_named(&text, &file)?;
+    Ok((read_extensions_named(&text, &file)?, file))
+}
+
+fn design_from(
+    ext: &UrdfExtensions,
+    file: &str,
+    robot: &str,
+) -> Result<(DesignParameters, String, String), ModelError> {
+    let file = file.to_string();
     let element = "<surgbench:geometry>".to_string();
-    let d = ext.design.ok_or_else(|| ModelError::Element {
+    let d = ext.design.clone().ok_or_else(|| ModelError::Element {
         file: file.clone(),
         element: "<robot>".into(),
         message: "no <surgbench:geometry> element: not a file written by `surgbench model`".into(),

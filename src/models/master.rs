@@ -40,7 +40,7 @@ const BAR_B_ANGLE_DEG: f64 = 105.0;
 const BAR_PLANE_OFFSET_M: f64 = 0.030;
 
 /// Continuous joint torque of J1–J3 (N·m) written as their URDF effort: the default capstan
-/// drive's (`world::capstan::CapstanParams`: maxon RE 40, 0.177 N·m, through 10:1). The
+/// drive's (`actuators::capstan::CapstanParams`: maxon RE 40, 0.177 N·m, through 10:1). The
 /// simulation takes the limit from the scenario's `[master.capstan]`.
 const CAPSTAN_JOINT_TORQUE_NM: f64 = 1.77;
 
@@ -484,7 +484,7 @@ mod tests {
 
     #[test]
     fn position_joint_efforts_are_the_default_capstan_limit() {
-        let limit = crate::world::capstan::CapstanParams::default().joint_torque_limit_nm();
+        let limit = crate::actuators::capstan::CapstanParams::default().joint_torque_limit_nm();
         assert!((CAPSTAN_JOINT_TORQUE_NM - limit).abs() < 1e-12);
     }
 

@@ -31,9 +31,9 @@ mod xml;
 pub use bone::{bone_block_stl, write_bone_block, SAWBONES_BLOCK_SIZE_M};
 pub use command::ModelCommand;
 pub use extensions::{
-    handheld_geometry_of, joint_origin, link_poses, load_urdf, master_geometry_of, mesh_path,
-    read_extensions, rpy_rotation, Actuator, AngularSupport, Coupling, DesignParameters, LoopJoint,
-    LoopJointKind, UrdfExtensions,
+    handheld_geometry_from, handheld_geometry_of, joint_origin, link_poses, load_urdf,
+    master_geometry_from, master_geometry_of, mesh_path, read_extensions, rpy_rotation, Actuator,
+    AngularSupport, Coupling, DesignParameters, LoopJoint, LoopJointKind, UrdfExtensions,
 };
 pub use handheld::{
     handheld_meshes, handheld_urdf, write_handheld_model, HandheldMasses, SliderDrive,

@@ -2,7 +2,7 @@
 //! closed, the base held by the operator's hand, three slider drives, the 3-RRR+C support, and
 //! a kinematic body carrying the bone block's pose.
 
-use super::{load_robot, new_world, LoadedRobot, SolverSettings};
+use super::{load_parsed, new_world, LoadedRobot, SolverSettings, TreeJoints, Urdf};
 use crate::convert::{pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::output::UserError;
 use controller::handheld::{self as hk, HandheldGeometry};
@@ -10,38 +10,8 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use std::path::Path;
 
-/// A slider drive as the world sees it: the drive's inner velocity loop, modelled as a stiff
-/// velocity motor on the prismatic joint, limited by what motor, gearbox and ball screw can do
-/// (from the URDF's `surgbench:actuator`). The position loop runs in the controller crate
-/// ([`controller::fixture::SliderServo`]).
-///
-/// The rotor's inertia seen through gearbox and screw (J·(2π·gear/lead)², 235 kg for the
-/// shipped drive) acts on the slider's motion relative to the base only; rapier cannot attach a
-/// mass to a joint coordinate, so it enters as the drive's acceleration limit
-/// (peak force / reflected mass) on the velocity command instead of as a body mass.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DriveParams {
-    /// Largest slider force (N): continuous motor torque through gearbox and screw.
-    pub max_force_n: f64,
-    /// Largest slider speed (m/s): no-load motor speed through gearbox and screw.
-    pub max_speed_m_s: f64,
-    /// Largest slider acceleration (m/s²): stall force over the reflected rotor mass.
-    pub max_accel_m_s2: f64,
-    /// Velocity-loop stiffness of the drive (N per m/s of velocity error).
-    pub velocity_gain_n_s_m: f64,
-}
-
-impl DriveParams {
-    /// The drive of an actuator description, with the given velocity-loop stiffness.
-    pub fn from_actuator(a: &crate::models::Actuator, velocity_gain_n_s_m: f64) -> Self {
-        DriveParams {
-            max_force_n: a.continuous_force_n(),
-            max_speed_m_s: a.max_speed_m_s(),
-            max_accel_m_s2: a.peak_force_n() / a.reflected_mass_kg().max(1e-9),
-            velocity_gain_n_s_m,
-        }
-    }
-}
+pub use crate::actuators::slider::DriveParams;
+use crate::actuators::slider::SliderDrives;
 
 /// Angular support of the passive 3-RRR+C mechanism (modelled by its effect, see models/README):
 /// rotation of the platform about the base's x and y axes is locked, rotation about the tool
@@ -70,9 +40,8 @@ pub struct HandheldWorld {
     bone: RigidBodyHandle,
     /// Slider frame origins in the base frame at q = 0 (from the URDF tree).
     slider_home: [Point3<f64>; 3],
-    drive: DriveParams,
-    /// Velocity commands as the drives realise them (acceleration-limited).
-    drive_velocity: Vector3<f64>,
+    /// The slider drives (their limits and realised velocities).
+    drives: SliderDrives,
     total_mass: f64,
 }
 
@@ -87,6 +56,24 @@ impl HandheldWorld {
         solver: &SolverSettings,
         drive: &DriveParams,
     ) -> Result<Self, UserError> {
+        Self::from_urdf(
+            &Urdf::load(urdf_path)?,
+            geometry,
+            home_burr_world,
+            solver,
+            drive,
+        )
+    }
+
+    /// [`HandheldWorld::new`] from a URDF already read.
+    pub fn from_urdf(
+        urdf: &Urdf,
+        geometry: &HandheldGeometry,
+        home_burr_world: &Point3<f64>,
+        solver: &SolverSettings,
+        drive: &DriveParams,
+    ) -> Result<Self, UserError> {
+        let urdf_path = urdf.path.as_path();
         let mut physics = new_world(solver);
         let q_home = controller::fixture::home_q(geometry);
         let p_home = hk::fk(geometry, &q_home)
@@ -96,7 +83,7 @@ impl HandheldWorld {
             Translation3::from(home_burr_world.coords - rot * p_home),
             rot,
         );
-        let robot = load_robot(&mut physics, urdf_path, &base_pose)?;
+        let robot = load_parsed(&mut physics, urdf, &base_pose, TreeJoints::Impulse)?;
         let base = robot.link("base")?;
         let platform = robot.link("platform")?;
         let burr_body = robot.link("burr")?;
@@ -189,8 +176,7 @@ impl HandheldWorld {
             burr,
             bone,
             slider_home,
-            drive: *drive,
-            drive_velocity: Vector3::zeros(),
+            drives: SliderDrives::new(*drive),
             total_mass,
         })
     }
@@ -259,20 +245,13 @@ impl HandheldWorld {
     /// Sets the drives' velocity commands (m/s), held for `dt` seconds: each drive reaches for
     /// its command within its speed and acceleration limits.
     pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
-        let d = self.drive;
-        let dv_max = d.max_accel_m_s2 * dt;
+        let v = self.drives.realise(v_cmd, dt);
+        let gain = self.drives.params.velocity_gain_n_s_m as f32;
         for (i, &j) in self.slider_joints.iter().enumerate() {
-            let v0 = self.drive_velocity[i];
-            let v = v_cmd[i]
-                .clamp(-d.max_speed_m_s, d.max_speed_m_s)
-                .clamp(v0 - dv_max, v0 + dv_max);
-            self.drive_velocity[i] = v;
             if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
-                joint.data.set_motor_velocity(
-                    JointAxis::LinX,
-                    v as f32,
-                    d.velocity_gain_n_s_m as f32,
-                );
+                joint
+                    .data
+                    .set_motor_velocity(JointAxis::LinX, v[i] as f32, gain);
             }
         }
     }

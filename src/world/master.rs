@@ -16,11 +16,12 @@
 //! change it): 0.06 mm at the wrist point with 4 × 4, 0.012 mm with 16 × 4, and growing as
 //! 1 / sin² of the distance to a dead point (0.6 mm at 3° with 16 × 4).
 
-use super::{load_robot_with, new_world, LoadedRobot, SolverSettings, TreeJoints};
+use super::{load_parsed, new_world, LoadedRobot, SolverSettings, TreeJoints, Urdf};
 use crate::convert::{pose_to_na, vec_to_glam, vec_to_na};
 use crate::models;
 use crate::output::UserError;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use controller::gravity::{GravityModel, LinkMass, TreeJoint as MassJoint};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 use std::collections::HashMap;
 use std::path::Path;
@@ -33,12 +34,13 @@ pub const ACTIVE_JOINTS: [&str; 6] = ["j1", "j2", "j3", "j5", "j6", "j7"];
 /// joint at 0) lies outside those of `bar_a_joint` and `elbow_plate_joint`.
 const PARALLELOGRAM_JOINTS: [&str; 3] = ["bar_a_joint", "elbow_plate_joint", "bar_b_joint"];
 
-/// A tree joint as the world sees it.
+/// A tree joint as the world sees it (the mass model's joints, in the same order, are
+/// [`GravityModel::joints`]).
 #[derive(Clone, Debug)]
 struct TreeJoint {
     name: String,
     handle: MultibodyJointHandle,
-    /// Parent and child link indices in [`GravityModel::links`].
+    /// Parent and child link indices in [`ArmModel::links`].
     parent: usize,
     child: usize,
     /// Joint frame in the parent link at position 0, and the unit axis in that frame.
@@ -46,55 +48,17 @@ struct TreeJoint {
     axis: Vector3<f64>,
 }
 
-/// The model behind the gravity compensation: the URDF tree (links, joint origins and axes,
-/// masses and centres of mass) with the passive joints following their couplings.
+/// The model behind the gravity compensation ([`controller::gravity::GravityModel`], built from
+/// the URDF tree) with the bodies its links are.
 #[derive(Clone, Debug)]
-struct GravityModel {
-    /// Per link: name, body, mass (kg), centre of mass in the link frame.
-    links: Vec<(String, RigidBodyHandle, f64, Vector3<f64>)>,
-    /// Index of the root link (`base`).
-    root: usize,
-    /// Tree joints in topological order (every joint after the one carrying its parent link).
+struct ArmModel {
+    /// The mass model (its base pose, gravity and held joints are filled in when exported,
+    /// [`MasterWorld::gravity_model`]).
+    mass: GravityModel,
+    /// Per link: name and body.
+    links: Vec<(String, RigidBodyHandle)>,
+    /// Per tree joint (in the mass model's order).
     joints: Vec<TreeJoint>,
-    /// Per tree joint: how its position follows from the active joints (θ1, θ2, θ3, θ5, θ6, θ7):
-    /// coefficients on them, or `None` for a joint that follows neither (the gripper, whose
-    /// measured position is used).
-    coupling: Vec<Option<[f64; 6]>>,
-}
-
-impl GravityModel {
-    /// Every link frame in the world for the given tree-joint positions.
-    fn link_poses(&self, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
-        let mut poses = vec![Isometry3::identity(); self.links.len()];
-        poses[self.root] = *base;
-        for (j, &qj) in self.joints.iter().zip(q) {
-            let rot = UnitQuaternion::from_scaled_axis(j.axis * qj);
-            poses[j.child] =
-                poses[j.parent] * j.origin * Isometry3::from_parts(Translation3::identity(), rot);
-        }
-        poses
-    }
-
-    /// Tree-joint positions from the active joints (and the measured ones of uncoupled joints).
-    fn tree_positions(&self, theta: &[f64; 6], measured: &[f64]) -> Vec<f64> {
-        self.coupling
-            .iter()
-            .zip(measured)
-            .map(|(c, &m)| match c {
-                Some(k) => k.iter().zip(theta).map(|(a, b)| a * b).sum(),
-                None => m,
-            })
-            .collect()
-    }
-
-    /// Potential energy (J) of the arm in the gravity field `g` (m/s²).
-    fn potential(&self, base: &Isometry3<f64>, q: &[f64], g: &Vector3<f64>) -> f64 {
-        self.link_poses(base, q)
-            .iter()
-            .zip(&self.links)
-            .map(|(pose, (_, _, m, com))| -m * g.dot(&(pose * Point3::from(*com)).coords))
-            .sum()
-    }
 }
 
 /// The master arm's world.
@@ -106,7 +70,7 @@ pub struct MasterWorld {
     /// When `true` (the default), [`MasterWorld::step`] applies the motors' gravity
     /// compensation torques ([`MasterWorld::gravity_torques`]) before each step.
     pub gravity_compensation: bool,
-    model: GravityModel,
+    model: ArmModel,
     /// Indices into `model.joints` of j1…j7.
     chain: [usize; 7],
     wrist: RigidBodyHandle,
@@ -138,6 +102,16 @@ impl MasterWorld {
         base_pose: &Isometry3<f64>,
         solver: &SolverSettings,
     ) -> Result<Self, UserError> {
+        Self::from_urdf(&Urdf::load(urdf_path)?, base_pose, solver)
+    }
+
+    /// [`MasterWorld::new`] from a URDF already read.
+    pub fn from_urdf(
+        urdf_file: &Urdf,
+        base_pose: &Isometry3<f64>,
+        solver: &SolverSettings,
+    ) -> Result<Self, UserError> {
+        let urdf_path = urdf_file.path.as_path();
         let mut physics = new_world(solver);
         // rapier caps every body's speed at 400 length units per second: 0.4 m/s in the
         // millimetre length unit, slower than an operator moves the handle (and than the
@@ -145,9 +119,8 @@ impl MasterWorld {
         physics
             .integration_parameters
             .normalized_max_linear_velocity = (400.0 / solver.length_unit_m) as f32;
-        let robot = load_robot_with(&mut physics, urdf_path, base_pose, TreeJoints::Multibody)?;
-        let (urdf, ext) =
-            models::load_urdf(urdf_path).map_err(|e| UserError::input(e.to_string()))?;
+        let robot = load_parsed(&mut physics, urdf_file, base_pose, TreeJoints::Multibody)?;
+        let (urdf, ext) = (&urdf_file.robot, &urdf_file.extensions);
         let base = robot.link("base")?;
         physics.bodies[base].set_body_type(RigidBodyType::Fixed, true);
 
@@ -259,11 +232,32 @@ impl MasterWorld {
             physics,
             robot,
             gravity_compensation: true,
-            model: GravityModel {
-                links,
-                root,
+            model: ArmModel {
+                mass: GravityModel {
+                    links: links
+                        .iter()
+                        .map(|(_, _, mass_kg, com)| LinkMass {
+                            mass_kg: *mass_kg,
+                            com: *com,
+                        })
+                        .collect(),
+                    root,
+                    joints: tree
+                        .iter()
+                        .map(|j| MassJoint {
+                            parent: j.parent,
+                            child: j.child,
+                            origin: j.origin,
+                            axis: j.axis,
+                        })
+                        .collect(),
+                    held: vec![0.0; coupling.len()],
+                    coupling,
+                    base: Isometry3::identity(),
+                    gravity: Vector3::zeros(),
+                },
+                links: links.into_iter().map(|(n, b, ..)| (n, b)).collect(),
                 joints: tree,
-                coupling,
             },
             chain,
             wrist,
@@ -347,11 +341,20 @@ impl MasterWorld {
         self.gravity_torques_with(&[a[0], a[1], a[2], a[4], a[5], a[6]], &measured, wanted)
     }
 
-    /// [`MasterWorld::gravity_torques`] at the active joint angles `theta` (θ1, θ2, θ3, θ5,
-    /// θ6, θ7), e.g. the encoders' reading, as the device's embedded controller evaluates its
-    /// mass model (the gripper at its present opening).
-    pub fn gravity_torques_at(&self, theta: &[f64; 6]) -> [f64; 6] {
-        self.gravity_torques_with(theta, &self.tree_angles(), &[true; 6])
+    /// The arm's mass model as the device's embedded controller holds it: the URDF tree's
+    /// masses, the base at its present pose, the world's gravity, and the joints that follow
+    /// no coupling (the gripper) held at their present positions. The controller evaluates it
+    /// at the encoders' angles (`controller::teleop::Teleoperation::with_gravity_model`).
+    pub fn gravity_model(&self) -> GravityModel {
+        let mut m = self.model.mass.clone();
+        m.base = self.base_pose();
+        m.gravity = vec_to_na(self.physics.gravity);
+        m.held = self.tree_angles();
+        m
+    }
+
+    fn base_pose(&self) -> Isometry3<f64> {
+        pose_to_na(self.physics.bodies[self.model.links[self.model.mass.root].1].position())
     }
 
     /// ∂V/∂θ at `theta`, the uncoupled joints at their `measured` tree positions, for the
@@ -362,26 +365,10 @@ impl MasterWorld {
         measured: &[f64],
         wanted: &[bool; 6],
     ) -> [f64; 6] {
-        let theta = *theta;
-        let base = pose_to_na(self.physics.bodies[self.model.links[self.model.root].1].position());
         let g = vec_to_na(self.physics.gravity);
-        let h = 1e-6;
-        std::array::from_fn(|k| {
-            if !wanted[k] {
-                return 0.0;
-            }
-            let mut plus = theta;
-            let mut minus = theta;
-            plus[k] += h;
-            minus[k] -= h;
-            let vp = self
-                .model
-                .potential(&base, &self.model.tree_positions(&plus, measured), &g);
-            let vm = self
-                .model
-                .potential(&base, &self.model.tree_positions(&minus, measured), &g);
-            (vp - vm) / (2.0 * h)
-        })
+        self.model
+            .mass
+            .torques_with(theta, measured, &self.base_pose(), &g, wanted)
     }
 
     /// The wrist point P (origin of frames 5–7) in the world.
@@ -404,7 +391,7 @@ impl MasterWorld {
     /// are). For starting a run in place rather than driving there from the file's home.
     pub fn set_configuration(&mut self, theta: &[f64; 6]) {
         let zeros = vec![0.0; self.model.joints.len()];
-        let target = self.model.tree_positions(theta, &zeros);
+        let target = self.model.mass.tree_positions(theta, &zeros);
         let current = self.tree_angles();
         let Some(first) = self.model.joints.first() else {
             return;
@@ -445,7 +432,7 @@ impl MasterWorld {
     /// Drives θ1, θ2, θ3 through their cables instead of position motors: their motors are
     /// switched off and each joint gets rapier's implicit joint spring of stiffness `k`
     /// (N·m/rad) towards the motor angle `rest[i]` (rad, joint side; see
-    /// [`super::capstan::Capstan`]). Call once per step with the new motor angles.
+    /// [`crate::actuators::capstan::Capstan`]). Call once per step with the new motor angles.
     pub fn set_cable_springs(&mut self, k: f64, rest: &[f64; 3]) {
         for (i, r) in rest.iter().enumerate() {
             let h = self.model.joints[self.chain[i]].handle;

@@ -10,7 +10,6 @@
 //! The robots get no colliders: nothing in the bench touches them, and the burr is a sensor
 //! whose cutting force is modelled ([`crate::bone`]), so the world has no contact pairs at all.
 
-pub mod capstan;
 pub mod handheld;
 pub mod master;
 
@@ -155,6 +154,31 @@ pub enum TreeJoints {
     Multibody,
 }
 
+/// A URDF file read and checked once ([`models::load_urdf`]): every world built from it shares
+/// the parse (a scenario's repetitions build their worlds from one `Urdf`).
+#[derive(Clone, Debug)]
+pub struct Urdf {
+    /// The file it was read from (for errors and for resolving meshes).
+    pub path: std::path::PathBuf,
+    /// urdf-rs's model.
+    pub robot: urdf_rs::Robot,
+    /// The `surgbench` extension elements.
+    pub extensions: UrdfExtensions,
+}
+
+impl Urdf {
+    /// Reads and checks `path`.
+    pub fn load(path: &Path) -> Result<Urdf, UserError> {
+        let (robot, extensions) =
+            models::load_urdf(path).map_err(|e| UserError::input(e.to_string()))?;
+        Ok(Urdf {
+            path: path.to_path_buf(),
+            robot,
+            extensions,
+        })
+    }
+}
+
 /// Loads `urdf_path` into `world` with its base placed at `base_pose` (world frame), every
 /// tree joint an impulse joint. Floating tree joints marked `surgbench:spherical` become ball
 /// joints; every `surgbench:loop_joint` becomes an impulse joint closing its loop.
@@ -173,8 +197,19 @@ pub fn load_robot_with(
     base_pose: &Isometry3<f64>,
     tree: TreeJoints,
 ) -> Result<LoadedRobot, UserError> {
-    let (mut robot, ext) =
-        models::load_urdf(urdf_path).map_err(|e| UserError::input(e.to_string()))?;
+    load_parsed(world, &Urdf::load(urdf_path)?, base_pose, tree)
+}
+
+/// [`load_robot_with`] from a URDF already read.
+pub fn load_parsed(
+    world: &mut PhysicsWorld,
+    urdf_file: &Urdf,
+    base_pose: &Isometry3<f64>,
+    tree: TreeJoints,
+) -> Result<LoadedRobot, UserError> {
+    let urdf_path = urdf_file.path.as_path();
+    let mut robot = urdf_file.robot.clone();
+    let ext = urdf_file.extensions.clone();
     let total_mass_kg: f64 = robot.links.iter().map(|l| l.inertial.mass.value).sum();
     let merged = merge_fixed_links(&mut robot);
     let options = UrdfLoaderOptions {

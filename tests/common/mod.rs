@@ -3,8 +3,8 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use surgbench::run::{self, Model, RunOptions, ScenarioResult};
 use surgbench::scenario::{self, LoadedScenario};
-use surgbench::sim::{self, ScenarioResult};
 
 /// A shipped scenario file, `scenarios/NAME`.
 pub fn scenario_path(name: &str) -> PathBuf {
@@ -20,7 +20,14 @@ pub fn load(name: &str) -> LoadedScenario {
 
 /// A scenario's repetitions with its own seed and count.
 pub fn run(s: &LoadedScenario) -> ScenarioResult {
-    sim::run_scenario(s, s.scenario.seed, s.scenario.repeats, false).expect("scenario runs")
+    run::run_scenario(
+        &Model::compile(s).expect("model compiles"),
+        s.scenario.seed,
+        s.scenario.repeats,
+        &RunOptions::default(),
+        None,
+    )
+    .expect("scenario runs")
 }
 
 /// The committed master-arm URDF.

@@ -5,6 +5,7 @@
 //! Units are SI throughout (m, s, rad); millimetres appear only in helpers named `_mm`.
 
 pub mod fixture;
+pub mod gravity;
 pub mod handheld;
 pub mod master;
 pub mod teleop;

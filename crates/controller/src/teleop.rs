@@ -19,6 +19,7 @@
 //! controller tick, with encoder and force-sensor readings in, commands out.
 
 use crate::fixture::{self, CommandLimits, PlannedPath};
+use crate::gravity::GravityModel;
 use crate::handheld::{self, HandheldGeometry};
 use crate::master::{self, MasterGeometry};
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
@@ -371,9 +372,9 @@ pub struct TeleopInputs {
     pub slave_encoders: Vector3<f64>,
     /// Force on the slave's tool (slave world frame, N), from the tool's force sensor.
     pub slave_force: Vector3<f64>,
-    /// Gravity-compensation torques of θ1..θ3 at the present configuration (N·m), from the arm's
-    /// mass model.
-    pub gravity_torques: [f64; 3],
+    /// Wrist joint angles θ5, θ6, θ7 from the wrist's encoders (rad): with θ1–θ3 they place
+    /// the wrist's mass for the gravity model.
+    pub wrist_theta: [f64; 3],
 }
 
 /// What the teleoperation controller outputs each tick.
@@ -432,6 +433,8 @@ pub struct Teleoperation {
     target_q: Vector3<f64>,
     /// `None` before the first tick.
     q_cmd: Option<Vector3<f64>>,
+    /// The arm's mass model for the gravity compensation (none: no compensation).
+    gravity: Option<GravityModel>,
 }
 
 impl Teleoperation {
@@ -523,7 +526,33 @@ impl Teleoperation {
             target_base: Point3::from(p_home),
             target_q: q_home,
             q_cmd: None,
+            gravity: None,
         })
+    }
+
+    /// The controller with the arm's mass model: every tick then adds the gravity
+    /// compensation of θ1–θ3, evaluated at the encoders' angles, to the motor torques.
+    pub fn set_gravity_model(&mut self, model: GravityModel) {
+        self.gravity = Some(model);
+    }
+
+    /// [`Teleoperation::set_gravity_model`], by value.
+    pub fn with_gravity_model(mut self, model: GravityModel) -> Self {
+        self.gravity = Some(model);
+        self
+    }
+
+    /// The gravity-compensation torques of θ1–θ3 (N·m) at the measured angles (zero without a
+    /// mass model).
+    pub fn gravity_torques(&self, inputs: &TeleopInputs) -> [f64; 3] {
+        let Some(g) = &self.gravity else {
+            return [0.0; 3];
+        };
+        let (th, w) = (inputs.master_theta, inputs.wrist_theta);
+        let theta = [th[0], th[1], th[2], w[0], w[1], w[2]];
+        let wanted = [true, true, true, false, false, false];
+        let tau = g.torques_with(&theta, &g.held, &g.base, &g.gravity, &wanted);
+        [tau[0], tau[1], tau[2]]
     }
 
     /// The parameters in use.
@@ -627,7 +656,7 @@ impl Teleoperation {
             [0.0; 3]
         };
         let (tau, alpha) = saturate_torques(
-            &inputs.gravity_torques,
+            &self.gravity_torques(inputs),
             &tau_h,
             &self.params.torque_limits_nm,
         );
@@ -727,6 +756,53 @@ mod tests {
         .unwrap()
     }
 
+    /// A mass model of the master's position chain (J1 about z, J2 and J3 about y, the
+    /// wrist's J5–J7): the links after J2 and J3 of `mass_kg`, the wrist's of a tenth of it,
+    /// each with its centre of mass 0.1 m along x, the joints 0.2 m apart.
+    fn arm_model(mass_kg: f64) -> GravityModel {
+        use crate::gravity::{LinkMass, TreeJoint};
+        let axes = [
+            Vector3::z(),
+            Vector3::y(),
+            Vector3::y(),
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::x(),
+        ];
+        let link = |m: f64| LinkMass {
+            mass_kg: m,
+            com: Vector3::new(0.1, 0.0, 0.0),
+        };
+        let mut links = vec![link(0.0)];
+        let mut joints = Vec::new();
+        let mut coupling = Vec::new();
+        for (k, axis) in axes.into_iter().enumerate() {
+            links.push(link(if k == 1 || k == 2 {
+                mass_kg
+            } else {
+                0.1 * mass_kg
+            }));
+            joints.push(TreeJoint {
+                parent: k,
+                child: k + 1,
+                origin: Isometry3::translation(if k == 0 { 0.0 } else { 0.2 }, 0.0, 0.0),
+                axis,
+            });
+            let mut c = [0.0; 6];
+            c[k] = 1.0;
+            coupling.push(Some(c));
+        }
+        GravityModel {
+            links,
+            root: 0,
+            joints,
+            coupling,
+            held: vec![0.0; 6],
+            base: Isometry3::identity(),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+        }
+    }
+
     /// Master joints placing P at `p` (master base frame).
     fn theta_at(p: &Vector3<f64>) -> [f64; 3] {
         master::ik_position(&mgeom(), p).unwrap()
@@ -738,7 +814,7 @@ mod tests {
             master_theta: theta,
             slave_encoders: Vector3::zeros(),
             slave_force: Vector3::zeros(),
-            gravity_torques: [0.0; 3],
+            wrist_theta: [0.0; 3],
         }
     }
 
@@ -875,11 +951,13 @@ mod tests {
         let mut rng = Rng(7);
         let mut partial = 0;
         for _ in 0..2000 {
-            let mut c = controller(params, 0.4, true);
+            let c = controller(params, 0.4, true);
             let th = rng.theta();
+            let mut c = c.with_gravity_model(arm_model(rng.range(0.0, 0.3)));
             let mut inp = inputs(0, th);
             inp.slave_force = rng.vector(20.0);
-            inp.gravity_torques = [rng.range(-1.0, 1.0), rng.range(-1.3, 1.3), 0.1];
+            inp.wrist_theta = [rng.range(-1.0, 1.0), rng.range(0.5, 2.5), 0.0];
+            let g = c.gravity_torques(&inp);
             let out = c.update(&inp);
             for (tau, lim) in out.master_torque.iter().zip(limits) {
                 assert!(tau.abs() <= lim);
@@ -888,7 +966,7 @@ mod tests {
             if a > 0.0 {
                 let req = joint_torques(&mgeom(), &th, &out.haptic_force);
                 for (i, r) in req.iter().enumerate() {
-                    let rendered = out.master_torque[i] - inp.gravity_torques[i];
+                    let rendered = out.master_torque[i] - g[i];
                     assert!((rendered - a * r).abs() < 1e-12);
                 }
                 if a < 1.0 {
@@ -995,14 +1073,16 @@ mod tests {
         let mut c = controller(params, 0.2, false);
         let p = m.master_ref + Vector3::new(0.003, 0.009, -0.006);
         let lim = params.torque_limits_nm;
-        // The second gravity torque exceeds the J2 limit: it is clipped.
-        for (k, g) in [[0.3, -0.7, 0.2], [0.1, -1.4 * lim[1], 0.9]]
-            .into_iter()
-            .enumerate()
-        {
+        // An arm whose weight the J2 motor can hold, and one eight times as heavy, whose
+        // gravity torque exceeds the J2 limit: it is clipped.
+        for (k, mass) in [0.1, 0.8].into_iter().enumerate() {
+            let model = arm_model(mass);
+            c = c.with_gravity_model(model);
             let mut inp = inputs(k, theta_at(&p));
             inp.slave_force = Vector3::new(1.0, 2.0, -3.0);
-            inp.gravity_torques = g;
+            let g = c.gravity_torques(&inp);
+            assert!(g[1].abs() > 0.1, "the arm has weight: {g:?}");
+            assert_eq!(k == 1, g[1].abs() > lim[1], "{g:?}");
             let out = c.update(&inp);
             assert_eq!(out.haptic_force, Vector3::zeros());
             let clipped: [f64; 3] = std::array::from_fn(|i| g[i].clamp(-lim[i], lim[i]));

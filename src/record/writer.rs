@@ -1,50 +1,11 @@
-//! Recording a grinding run to a rerun `.rrd` file (rerun 0.36; view it with the rerun-sdk 0.36.3
-//! viewer: `rerun out.rrd`), and reading one back ([`inspect`]).
-//!
-//! The recorder is an observer of [`crate::sim::run_observed`]: it sees every physics step and
-//! writes, on the `sim_time` (duration) timeline and the `step` sequence:
-//!
-//! | entity | what | rate |
-//! |---|---|---|
-//! | `world` | view coordinates (z up, metres) | static |
-//! | `world/robot/<link>` | the link's visual mesh (static) and its world pose | decimated |
-//! | `world/bone` | the bone pose (respiration) | decimated |
-//! | `world/bone/block`, `world/bone/safety_boundary`, `world/bone/path` | block, boundary plane, planned path Q₁Q₂ (bone frame) | static |
-//! | `world/bone/groove/NNNN` | centres of the voxels removed in window NNNN (changed regions only) | window of 1 s, updated at 10 Hz |
-//! | `world/burr`, `world/p_n` | the burr centre and the reference point P_N now | decimated |
-//! | `world/trace/burr/NNNN`, `world/trace/p_n/NNNN` | their traces, one line strip per window | window of 1 s, updated at 10 Hz |
-//! | `world/tracker/base` | the robot-base position each tracker sample reported | per sample |
-//! | `task/burr_m` | the burr centre in the task frame (x, y, z, m): the metrics' input | **every physics step** |
-//! | `plots/error/depth_mm`, `plots/error/horizontal_mm` | \|z_s\|, \|y_s\| | every physics step |
-//! | `plots/slider/q_mm`, `plots/slider/q_cmd_mm` | actual and commanded slider positions | decimated |
-//! | `plots/force/cutting_n`, `plots/force/hand_n` | magnitude of the cutting force and the hand force | decimated |
-//! | `plots/safety/penetration_mm`, `plots/loop_error_um` | penetration beyond the boundary, loop error | decimated |
-//! | `plots/tracker/base_mm`, `plots/tracker/visible` | tracker samples as the controller received them: measured base position, 1 or 0 for a dropout | per sample |
-//! | `docs/scenario`, `docs/metrics`, `docs/metrics_json` | the scenario file and the final metrics | static |
-//!
-//! A teleoperated run (`Frame::master` set; `world/robot` is then the slave on its fixed mount,
-//! there is no tracker, and `world/p_n` gives way to the burr command) adds:
-//!
-//! | entity | what | rate |
-//! |---|---|---|
-//! | `world/master` | the master's own world (its base frame, z up) placed in the view: translated so that the handle at the reference configuration lies [`MASTER_BESIDE_M`] along y from the bone frame's origin, at the bone's top face | static |
-//! | `world/master/<link>` | the master link's visual mesh (static) and its pose in the master's world | decimated |
-//! | `world/master/handle`, `world/master/hand_target` | the wrist point P and the hand's target for it | decimated |
-//! | `world/master/hand_force`, `world/master/haptic_force` | arrows at P: the hand's force on the handle, the haptic force requested at P ([`FORCE_ARROW_M_PER_N`]: 10 mm per N) | decimated |
-//! | `world/master/trace/handle/NNNN` | the trace of P | window of 1 s, updated at 10 Hz |
-//! | `world/slave_target`, `world/trace/slave_target/NNNN` | the slave's burr command (bone scene) and its trace | decimated; windows |
-//! | `plots/master/torque_nm`, `plots/master/torque_limit_nm` | motor torques of J1–J3 and ± the joint torque limit (N·m) | decimated |
-//! | `plots/force/haptic_n` | magnitude of the haptic force (`plots/force/hand_n` is the hand on the master's handle) | decimated |
-//! | `docs/teleop` | what the master entities show and where the master is drawn | static |
-//!
-//! Scalars are buffered and sent in column batches (`send_columns`). The file is written to
-//! [`crate::output::temp_path`] and renamed when the stream has been flushed and its footer
-//! written; on an error the temporary file is removed.
+//! The recorder: an observer of one run that writes its `.rrd` file (see [`super`] for what it
+//! records).
 
-use crate::metrics::{ErrorAccumulator, PathErrors};
+use super::layout::*;
+use super::RecordOptions;
 use crate::output::{temp_path, UserError};
+use crate::run::{Frame, MasterFrame, Observer, RunResult, INTERRUPTED_CODE};
 use crate::scenario::LoadedScenario;
-use crate::sim::{Frame, RunResult};
 use nalgebra::{Isometry3, Vector3};
 use re_chunk::TimeColumn;
 use rerun::{
@@ -55,57 +16,7 @@ use rerun::{
     RecordingStream,
 };
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// Application id of the recordings.
-pub const APP_ID: &str = "surgbench";
-/// Default rate of the decimated 3-D content (Hz).
-pub const DEFAULT_RATE_HZ: f64 = 100.0;
-/// Entity of the task-frame burr trace recorded at every physics step.
-pub const BURR_TASK_ENTITY: &str = "task/burr_m";
-/// Entity of the robot base's pose (one row per decimated frame).
-pub const FRAME_ENTITY: &str = "world/robot/base";
-/// Entity of the final metrics as JSON.
-pub const METRICS_JSON_ENTITY: &str = "docs/metrics_json";
-/// Teleoperated runs: the master arm's world in the view (a static transform; its links are
-/// `world/master/<link>`).
-pub const MASTER_ENTITY: &str = "world/master";
-/// Teleoperated runs: the master base's pose (one row per decimated frame).
-pub const MASTER_FRAME_ENTITY: &str = "world/master/base";
-/// Teleoperated runs: motor torques of J1–J3 (N·m), one row per decimated frame.
-pub const TORQUE_ENTITY: &str = "plots/master/torque_nm";
-/// Teleoperated runs: the torque limit as a reference series (+limit, −limit; N·m).
-pub const TORQUE_LIMIT_ENTITY: &str = "plots/master/torque_limit_nm";
-/// Teleoperated runs: magnitude of the haptic force requested at the handle (N).
-pub const HAPTIC_ENTITY: &str = "plots/force/haptic_n";
-/// Teleoperated runs: where the handle at the master's reference configuration is drawn,
-/// relative to the bone frame's origin, at the height of the bone's top face (m).
-pub const MASTER_BESIDE_M: f64 = -0.45;
-/// Length of the force arrows at the master's handle (m per N): 10 mm per newton.
-pub const FORCE_ARROW_M_PER_N: f64 = 0.01;
-/// Entities under `world/master` that are not links.
-const MASTER_MARKERS: [&str; 5] = [
-    "handle",
-    "hand_target",
-    "hand_force",
-    "haptic_force",
-    "trace",
-];
-
-const WINDOW_S: f64 = 1.0;
-const WINDOW_UPDATE_S: f64 = 0.1;
-/// Scalar rows buffered before a column batch is sent.
-const BATCH_ROWS: usize = 2000;
-
-/// Where and how to record.
-#[derive(Clone, Debug)]
-pub struct RecordOptions {
-    /// The `.rrd` file to write.
-    pub path: PathBuf,
-    /// Rate of the decimated content (transforms, 3-D points, most scalars), Hz.
-    pub rate_hz: f64,
-}
 
 /// A buffered scalar series of fixed width, sent with `send_columns`.
 struct Series {
@@ -432,9 +343,9 @@ impl Recorder {
         let rate = s.scenario.physics.rate_hz;
         let steps_of = |sec: f64| ((sec * rate).round() as usize).max(1);
         let sc = &s.scenario;
-        let path = crate::sim::planned_path(s);
+        let path = crate::run::planned_path(s);
         let (q1, q2) = (path.q1.coords, path.q2.coords);
-        let burr_r = crate::sim::burr_radius(s) as f32;
+        let burr_r = (0.5 * s.scenario.robot.burr_diameter_mm * 1e-3) as f32;
         let teleop = is_teleop(s);
         let mut r = Recorder {
             rec,
@@ -797,7 +708,7 @@ impl Recorder {
     }
 
     /// Records one physics step.
-    pub fn observe(&mut self, f: &Frame) {
+    pub fn observe(&mut self, f: &Frame<'_>) {
         if self.error.is_some() {
             return;
         }
@@ -805,7 +716,7 @@ impl Recorder {
         self.note(r);
     }
 
-    fn observe_inner(&mut self, f: &Frame) -> Result<(), String> {
+    fn observe_inner(&mut self, f: &Frame<'_>) -> Result<(), String> {
         let rec = &self.rec;
         let (k, t) = (f.step, f.t);
         let e = f.burr_task;
@@ -979,10 +890,10 @@ impl Recorder {
     /// Ends the recording of a run: on success logs the metrics, flushes and closes the stream
     /// (the footer is written) and renames the file into place; on an error removes the
     /// temporary file. Returns the run's result, or the first error.
-    pub fn finish(mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
+    pub fn finish(&mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
         let run = match result {
             Ok(r) => r,
-            Err(e) if e.code == crate::sim::INTERRUPTED_CODE => {
+            Err(e) if e.code == INTERRUPTED_CODE => {
                 // Keep what was recorded, complete, under a name that says so.
                 let kept = interrupted_path(&self.out);
                 let _ = self.flush_all();
@@ -1078,33 +989,11 @@ pub fn interrupted_path(out: &Path) -> PathBuf {
     out.with_file_name(format!("{stem}.interrupted.rrd"))
 }
 
-/// Installs a SIGINT (Ctrl-C) handler that sets [`crate::sim::INTERRUPT`], so that a recorded
-/// run stops at its next step and its file is completed; a second Ctrl-C exits at once.
-pub fn install_interrupt_handler() {
-    #[cfg(unix)]
-    {
-        extern "C" fn on_sigint(_: libc::c_int) {
-            use std::sync::atomic::Ordering;
-            if crate::sim::INTERRUPT.swap(true, Ordering::SeqCst) {
-                // SAFETY: `_exit` is async-signal-safe.
-                unsafe { libc::_exit(crate::sim::INTERRUPTED_CODE) };
-            }
-        }
-        // SAFETY: the handler only touches an atomic and calls `_exit`, both async-signal-safe.
-        unsafe {
-            libc::signal(
-                libc::SIGINT,
-                on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
-    }
-}
-
 /// Logs the master's part of one decimated frame (the time is set).
 fn log_master_frame(
     rec: &RecordingStream,
     mr: &mut MasterRec,
-    m: &crate::teleop::MasterFrame,
+    m: &MasterFrame,
     k: usize,
     t: f64,
 ) -> Result<(), String> {
@@ -1158,200 +1047,12 @@ fn is_teleop(s: &LoadedScenario) -> bool {
     s.scenario.controller.kind == crate::scenario::ControllerKind::Teleoperation
 }
 
-/// Records one run of `s` with `seed` to `opts.path`.
-pub fn record_run(
-    s: &LoadedScenario,
-    seed: u64,
-    opts: &RecordOptions,
-) -> Result<RunResult, UserError> {
-    install_interrupt_handler();
-    let mut r = Recorder::new(s, opts)?;
-    let result = crate::sim::run_observed(s, seed, &mut |f| r.observe(f));
-    r.finish(result)
-}
-
-/// One entity of a recording.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct EntitySummary {
-    /// Rows on the timelines (temporal rows).
-    pub rows: usize,
-    /// Static rows.
-    pub static_rows: usize,
-}
-
-/// What [`inspect`] reads back from a recording.
-#[derive(Clone, Debug, Serialize)]
-pub struct Inspection {
-    /// Application id.
-    pub application_id: String,
-    /// Entities and their row counts.
-    pub entities: BTreeMap<String, EntitySummary>,
-    /// First and last `sim_time` (s).
-    pub time_range_s: Option<(f64, f64)>,
-    /// Decimated frames: rows of the robot base's pose.
-    pub frames: usize,
-    /// Samples of the task-frame burr trace.
-    pub burr_samples: usize,
-    /// The metrics recomputed from the recorded task-frame trace.
-    pub recomputed: Option<PathErrors>,
-    /// The metrics the run stored (`docs/metrics_json`), if present.
-    pub recorded: Option<serde_json::Value>,
-    /// A teleoperated run's master arm, if the recording has one.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub master: Option<MasterInspection>,
-}
-
-/// The master arm's content of a teleoperated recording.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct MasterInspection {
-    /// Links with a mesh under `world/master/` (those whose mesh was logged).
-    pub links: Vec<String>,
-    /// Decimated frames: rows of the master base's pose ([`MASTER_FRAME_ENTITY`]).
-    pub frames: usize,
-    /// Samples of the motor torques ([`TORQUE_ENTITY`], three values each).
-    pub torque_samples: usize,
-    /// Largest recorded |τ| of J1, J2, J3 (N·m).
-    pub max_torque_nm: [f64; 3],
-    /// The torque limit as recorded ([`TORQUE_LIMIT_ENTITY`]; N·m), if present.
-    pub torque_limit_nm: Option<f64>,
-    /// Samples of the haptic force magnitude ([`HAPTIC_ENTITY`]).
-    pub haptic_samples: usize,
-    /// Largest recorded haptic force (N).
-    pub max_haptic_force_n: f64,
-}
-
-/// Reads a recording back with rerun's decoder and recomputes the path errors from the
-/// recorded task-frame burr trace.
-pub fn inspect(path: &Path) -> Result<Inspection, UserError> {
-    use re_log_types::{LogMsg, StoreKind};
-    let bad = |e: String| UserError::input(format!("{}: {e}", path.display()));
-    let file = std::fs::File::open(path).map_err(|e| bad(e.to_string()))?;
-    let reader = std::io::BufReader::new(file);
-    let decoder = re_log_encoding::DecoderApp::decode_eager(reader)
-        .map_err(|e| bad(format!("not a rerun recording: {e}")))?;
-    let mut entities: BTreeMap<String, EntitySummary> = BTreeMap::new();
-    let mut app = String::new();
-    let mut t_range: Option<(i64, i64)> = None;
-    let mut burr: Vec<(i64, [f64; 3])> = Vec::new();
-    let mut recorded = None;
-    let scalars = rerun::Scalars::descriptor_scalars().component;
-    let text = rerun::TextDocument::descriptor_text().component;
-    let mesh = rerun::Mesh3D::descriptor_vertex_positions().component;
-    let mut master: Option<MasterInspection> = None;
-    let master_links_prefix = format!("{MASTER_ENTITY}/");
-    for msg in decoder {
-        let msg = msg.map_err(|e| bad(format!("cannot decode: {e}")))?;
-        let LogMsg::ArrowMsg(store, arrow) = msg else {
-            if let LogMsg::SetStoreInfo(info) = &msg {
-                if info.info.store_id.kind() == StoreKind::Recording {
-                    app = info.info.application_id().to_string();
-                }
-            }
-            continue;
-        };
-        if store.kind() != StoreKind::Recording {
-            continue;
-        }
-        let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).map_err(|e| bad(e.to_string()))?;
-        let entity = chunk.entity_path().to_string();
-        let entity = entity.trim_start_matches('/').to_owned();
-        let e = entities.entry(entity.clone()).or_default();
-        if chunk.is_static() {
-            e.static_rows += chunk.num_rows();
-        } else {
-            e.rows += chunk.num_rows();
-        }
-        if let Some(tc) = chunk.timelines().get(&"sim_time".into()) {
-            for &t in tc.times_raw() {
-                t_range = Some(match t_range {
-                    None => (t, t),
-                    Some((a, b)) => (a.min(t), b.max(t)),
-                });
-            }
-        }
-        if entity == BURR_TASK_ENTITY && !chunk.is_static() {
-            if let Some(tc) = chunk.timelines().get(&"step".into()) {
-                for (step, v) in tc.times_raw().iter().zip(chunk.iter_slices::<f64>(scalars)) {
-                    if v.len() == 3 {
-                        burr.push((*step, [v[0], v[1], v[2]]));
-                    }
-                }
-            }
-        }
-        if entity == MASTER_ENTITY || entity.starts_with(&master_links_prefix) {
-            let m = master.get_or_insert_with(MasterInspection::default);
-            if chunk.is_static() && chunk.components().contains_component(mesh) {
-                let link = entity[master_links_prefix.len()..].to_owned();
-                if !link.contains('/') && !m.links.contains(&link) {
-                    m.links.push(link);
-                }
-            }
-        }
-        if !chunk.is_static() && entity.starts_with("plots/") {
-            let m = || MasterInspection::default();
-            if entity == TORQUE_ENTITY {
-                let mi = master.get_or_insert_with(m);
-                for v in chunk.iter_slices::<f64>(scalars) {
-                    if v.len() == 3 {
-                        mi.torque_samples += 1;
-                        for (mx, x) in mi.max_torque_nm.iter_mut().zip(v.iter()) {
-                            *mx = mx.max(x.abs());
-                        }
-                    }
-                }
-            } else if entity == TORQUE_LIMIT_ENTITY {
-                let mi = master.get_or_insert_with(m);
-                for v in chunk.iter_slices::<f64>(scalars) {
-                    if let Some(x) = v.first() {
-                        mi.torque_limit_nm = Some(x.abs());
-                    }
-                }
-            } else if entity == HAPTIC_ENTITY {
-                let mi = master.get_or_insert_with(m);
-                for v in chunk.iter_slices::<f64>(scalars) {
-                    if let Some(x) = v.first() {
-                        mi.haptic_samples += 1;
-                        mi.max_haptic_force_n = mi.max_haptic_force_n.max(*x);
-                    }
-                }
-            }
-        }
-        if entity == METRICS_JSON_ENTITY {
-            for s in chunk.iter_slices::<String>(text) {
-                for s in s {
-                    recorded = serde_json::from_str::<serde_json::Value>(s.as_str()).ok();
-                }
-            }
-        }
+impl Observer for Recorder {
+    fn observe(&mut self, frame: &Frame<'_>) {
+        Recorder::observe(self, frame);
     }
-    burr.sort_by_key(|(k, _)| *k);
-    let path_len = recorded
-        .as_ref()
-        .and_then(|v| v.get("path_length_m"))
-        .and_then(|v| v.as_f64());
-    let recomputed = path_len.map(|len| {
-        let mut acc = ErrorAccumulator::default();
-        for (_, p) in &burr {
-            acc.add(*p, len);
-        }
-        acc.errors()
-    });
-    let frames = entities.get(FRAME_ENTITY).map(|e| e.rows).unwrap_or(0);
-    if let Some(m) = &mut master {
-        m.frames = entities
-            .get(MASTER_FRAME_ENTITY)
-            .map(|e| e.rows)
-            .unwrap_or(0);
-        m.links.sort();
+
+    fn finish(&mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
+        Recorder::finish(self, result)
     }
-    Ok(Inspection {
-        application_id: app,
-        entities,
-        time_range_s: t_range.map(|(a, b)| (a as f64 * 1e-9, b as f64 * 1e-9)),
-        frames,
-        burr_samples: burr.len(),
-        recomputed,
-        recorded,
-        master,
-    })
 }

@@ -1,0 +1,143 @@
+//! The controller of one repetition, from the controller crate: the handheld robot's fixture
+//! laws or the teleoperation law. It receives [`Measurements`] (sensor readings only) and
+//! returns [`Commands`], at the controller's declared rate.
+
+use super::model::{Mode, Model};
+use super::observe::Tick;
+use crate::output::UserError;
+use crate::scenario::ControllerKind;
+use controller::fixture::{Controller, Inputs, Locked, TrackerMeasurement, VirtualFixture};
+use controller::gravity::GravityModel;
+use controller::teleop::{TeleopInputs, TeleopOutputs, Teleoperation};
+use nalgebra::{Isometry3, Vector3};
+
+/// What the controller receives at a tick.
+#[derive(Clone, Copy, Debug)]
+pub struct Measurements {
+    /// Controller clock (s).
+    pub t: f64,
+    /// A tracker sample delivered since the last tick (handheld runs).
+    pub tracker: Option<TrackerMeasurement>,
+    /// The slider encoders (m).
+    pub sliders: Vector3<f64>,
+    /// The master's encoders and the slave's tool force sensor (teleoperated runs).
+    pub master: Option<MasterMeasurements>,
+}
+
+/// The master's measurements.
+#[derive(Clone, Copy, Debug)]
+pub struct MasterMeasurements {
+    /// θ1–θ3 from the capstan motors' encoders (rad).
+    pub theta: [f64; 3],
+    /// θ5–θ7 from the wrist's encoders (rad).
+    pub wrist: [f64; 3],
+    /// Force on the slave's tool from its force sensor (slave world, N).
+    pub tool_force: Vector3<f64>,
+}
+
+/// What the controller commands at a tick.
+#[derive(Clone, Copy, Debug)]
+pub struct Commands {
+    /// Slider commands (m).
+    pub q_cmd: Vector3<f64>,
+    /// The deviation display shown to the operator (world, m), if the law has one.
+    pub display: Option<Vector3<f64>>,
+    /// For the observers.
+    pub tick: Tick,
+    /// The teleoperation law's whole output (motor torques, haptic force, …).
+    pub teleop: Option<TeleopOutputs>,
+}
+
+/// The law in the loop.
+pub enum Control {
+    /// One of the handheld robot's laws.
+    Handheld(Box<dyn Controller + Send>),
+    /// The teleoperation law.
+    Teleop(Box<Teleoperation>),
+}
+
+impl Control {
+    /// The handheld law of `model` (a handheld model).
+    pub fn handheld(model: &Model) -> Control {
+        let Mode::Handheld(kind) = model.mode else {
+            unreachable!("a handheld law for a handheld model")
+        };
+        let (g, path, limits) = (&model.geometry, model.path, model.limits);
+        Control::Handheld(match kind {
+            ControllerKind::Locked => Box::new(Locked::new(g)),
+            ControllerKind::VirtualFixture => Box::new(VirtualFixture::new(g, path, limits, false)),
+            ControllerKind::VirtualFixtureFeedForward => {
+                Box::new(VirtualFixture::new(g, path, limits, true))
+            }
+            ControllerKind::Teleoperation => unreachable!("a teleoperated model has Mode::Teleop"),
+        })
+    }
+
+    /// The teleoperation law of `model` for the slave's base at `slave_base`, with the master's
+    /// mass model `gravity`.
+    pub fn teleop(
+        model: &Model,
+        slave_base: Isometry3<f64>,
+        gravity: GravityModel,
+    ) -> Result<Control, UserError> {
+        let Mode::Teleop(tm) = &model.mode else {
+            unreachable!("a teleoperation law for a teleoperated model")
+        };
+        let law = Teleoperation::new(
+            tm.params,
+            tm.geometry,
+            model.geometry,
+            slave_base,
+            tm.mapping,
+            model.path,
+            model.limits,
+            tm.haptic,
+        )
+        .map_err(|e| UserError::input(format!("{}: teleop: {e}", model.file().display())))?
+        .with_gravity_model(gravity);
+        Ok(Control::Teleop(Box::new(law)))
+    }
+
+    /// One tick.
+    pub fn update(&mut self, m: &Measurements) -> Commands {
+        match self {
+            Control::Handheld(law) => {
+                let out = law.update(&Inputs {
+                    t: m.t,
+                    tracker: m.tracker,
+                    encoders: m.sliders,
+                });
+                Commands {
+                    q_cmd: out.q_cmd,
+                    display: out.deviation_display,
+                    tick: Tick {
+                        saturated: out.saturated,
+                        haptic_fraction: 1.0,
+                    },
+                    teleop: None,
+                }
+            }
+            Control::Teleop(law) => {
+                let mm = m
+                    .master
+                    .expect("a teleoperated run measures the master every tick");
+                let out = law.update(&TeleopInputs {
+                    t: m.t,
+                    master_theta: mm.theta,
+                    slave_encoders: m.sliders,
+                    slave_force: mm.tool_force,
+                    wrist_theta: mm.wrist,
+                });
+                Commands {
+                    q_cmd: out.q_cmd,
+                    display: None,
+                    tick: Tick {
+                        saturated: out.workspace_saturated,
+                        haptic_fraction: out.haptic_fraction,
+                    },
+                    teleop: Some(out),
+                }
+            }
+        }
+    }
+}

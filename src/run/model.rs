@@ -1,0 +1,403 @@
+//! The model of a run: a scenario compiled once (as MuJoCo's `mjModel`), read-only and shared
+//! by every repetition. Each repetition builds its own data from it ([`super::tick`]): worlds,
+//! sensor, controller and accumulator state.
+
+use crate::actuators::capstan::CapstanParams;
+use crate::actuators::slider::DriveParams;
+use crate::bone::{Bone, BoneConfig, CuttingModel};
+use crate::disturbance::OperatorParams;
+use crate::output::UserError;
+use crate::scenario::{ControllerKind, LoadedScenario};
+use crate::sensors::Encoder;
+use crate::world::{SolverSettings, Urdf};
+use controller::fixture::{CommandLimits, PlannedPath};
+use controller::handheld::HandheldGeometry;
+use controller::master::{self as mk, MasterGeometry};
+use controller::teleop::{TeleopMapping, TeleopParams};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use std::path::Path;
+
+/// Time (s) before the measured pass of a teleoperated run during which the slave moves from
+/// its home to the path start with the bone out of reach (the surgeon positioning the tool);
+/// not measured.
+pub const POSITIONING_S: f64 = 0.5;
+
+/// A part that runs every `n`-th physics step (its rate is the physics rate over `n`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Every(pub usize);
+
+impl Every {
+    /// The divider of `rate_hz` from `physics_hz` (at least 1: a part runs at most once a step).
+    pub fn of(rate_hz: f64, physics_hz: f64) -> Every {
+        Every((physics_hz / rate_hz).round().max(1.0) as usize)
+    }
+
+    /// Whether the part runs at physics step `k`.
+    pub fn due(&self, k: usize) -> bool {
+        k % self.0 == 0
+    }
+}
+
+/// The rates at which the parts of the tick run, declared in one place.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rates {
+    /// Physics rate (Hz): the plant, the operator, the observers.
+    pub physics_hz: f64,
+    /// Physics step (s).
+    pub dt: f64,
+    /// Controller and servo (position loops) tick: every n-th physics step.
+    pub servo: Every,
+    /// The tracker's frame rate (Hz; handheld runs). The tracker keeps its own clock (frame
+    /// times, latency, dropouts) and is stepped at the physics rate; a sample delivered
+    /// between two controller ticks waits for the next.
+    pub tracker_hz: Option<f64>,
+    /// Unmeasured steps before the pass (the teleoperated positioning phase; 0 handheld).
+    pub pre_steps: usize,
+    /// Measured steps.
+    pub steps: usize,
+}
+
+impl Rates {
+    /// Every step of a repetition, positioning included.
+    pub fn total_steps(&self) -> usize {
+        self.pre_steps + self.steps
+    }
+
+    /// The controller tick's period (s).
+    pub fn servo_dt(&self) -> f64 {
+        self.dt * self.servo.0 as f64
+    }
+}
+
+/// The seed of every random stream of one repetition, derived from its seed in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Seeds {
+    /// The operator model (drift, tremor, corrections, start offset).
+    pub operator: u64,
+    /// Respiration (cycle variation).
+    pub respiration: u64,
+    /// The tracker (noise, dropouts, latency jitter).
+    pub tracker: u64,
+}
+
+impl Seeds {
+    /// The streams of repetition `seed`.
+    pub fn of(seed: u64) -> Seeds {
+        let stream = |k: u64| seed.wrapping_mul(4).wrapping_add(k);
+        Seeds {
+            operator: stream(1),
+            respiration: stream(2),
+            tracker: stream(3),
+        }
+    }
+}
+
+/// The master arm's part of a teleoperated model (SPEC §5).
+#[derive(Clone, Debug)]
+pub struct TeleopModel {
+    /// The master's URDF, read once.
+    pub urdf: Urdf,
+    /// Its D-H geometry (from the file's `surgbench:geometry`).
+    pub geometry: MasterGeometry,
+    /// Master base frame → slave world: the reference configuration maps to the path's middle.
+    pub mapping: TeleopMapping,
+    /// The control law's parameters.
+    pub params: TeleopParams,
+    /// Render the haptic fixture and the force feedback.
+    pub haptic: bool,
+    /// The capstan drives of J1–J3.
+    pub capstan: CapstanParams,
+    /// The operator in hand space: voluntary motion, start offset and visual dead zone
+    /// scaled by s (drift and tremor keep their physical amplitudes).
+    pub operator: OperatorParams,
+    /// Hand space → master frame: where the hand is when the slave's burr is at Q₁ …
+    pub hand_origin: Vector3<f64>,
+    /// … and the task axes in the master frame.
+    pub hand_rotation: UnitQuaternion<f64>,
+}
+
+impl TeleopModel {
+    /// Resolution of the wrist's joint encoders (rad per count): the capstans' encoder
+    /// (`encoder_counts_per_rev`, 4096 lines ×4) read at the joint, with no reduction (a model
+    /// choice: SPEC gives no figure for the wrist); 0.38 mrad.
+    pub fn wrist_encoder_resolution_rad(&self) -> f64 {
+        std::f64::consts::TAU / self.capstan.encoder_counts_per_rev as f64
+    }
+}
+
+/// What controls the robot.
+#[derive(Clone, Debug)]
+pub enum Mode {
+    /// The handheld robot H in the surgeon's hand, under one of the fixture laws.
+    Handheld(ControllerKind),
+    /// H on a fixed mount as the slave of the master arm M.
+    Teleop(Box<TeleopModel>),
+}
+
+/// A scenario compiled once: every model file parsed, the bone voxelized, every derived
+/// quantity computed.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// The validated scenario it was compiled from.
+    pub scenario: LoadedScenario,
+    /// The handheld robot's URDF, read once.
+    pub robot: Urdf,
+    /// Its geometry (from the file's `surgbench:geometry`).
+    pub geometry: HandheldGeometry,
+    /// The slider drives (URDF actuator + `[servo] velocity_gain_n_s_m`).
+    pub drive: DriveParams,
+    /// The slider encoders.
+    pub encoder: Encoder,
+    /// The slave world's solver settings (`[physics]`).
+    pub solver: SolverSettings,
+    /// The bone block, intact (cloned by every repetition).
+    pub bone: Bone,
+    /// The cutting model.
+    pub cutting: CuttingModel,
+    /// Whether the spindle turns.
+    pub spindle_on: bool,
+    /// The planned path Q₁Q₂ (bone frame, m).
+    pub path: PlannedPath,
+    /// |Q₁Q₂| (m).
+    pub path_len_m: f64,
+    /// The task frame S in the bone frame.
+    pub task_in_bone: Isometry3<f64>,
+    /// Burr radius (m).
+    pub burr_radius_m: f64,
+    /// Workspace and rate limits of every command.
+    pub limits: CommandLimits,
+    /// The parts' rates.
+    pub rates: Rates,
+    /// Handheld or teleoperated.
+    pub mode: Mode,
+}
+
+impl Model {
+    /// Compiles a loaded scenario: reads the URDF(s) and the bone mesh once and voxelizes the
+    /// bone. Errors name the scenario file, the key and the model file.
+    pub fn compile(s: &LoadedScenario) -> Result<Model, UserError> {
+        let sc = &s.scenario;
+        let robot =
+            Urdf::load(&s.urdf_path).map_err(|e| model_error(s, "robot.urdf", &s.urdf_path, e))?;
+        let urdf_error =
+            |e: String| model_error(s, "robot.urdf", &s.urdf_path, UserError::input(e));
+        let geometry = crate::models::handheld_geometry_from(
+            &robot.extensions,
+            &s.urdf_path.display().to_string(),
+        )
+        .map_err(|e| urdf_error(e.to_string()))?;
+        let actuator = robot.extensions.actuators.first().ok_or_else(|| {
+            urdf_error("the URDF has no surgbench:actuator for the sliders".into())
+        })?;
+        let servo = &sc.servo;
+        let drive = DriveParams::from_actuator(actuator, servo.velocity_gain_n_s_m);
+        let encoder = Encoder {
+            counts_per_rev: servo.encoder_counts_per_rev,
+            gear_ratio: actuator.gear_ratio,
+            lead_m: actuator.lead_m,
+        };
+        let solver = SolverSettings {
+            rate_hz: sc.physics.rate_hz,
+            substeps: sc.physics.substeps,
+            pgs_iterations: sc.physics.pgs_iterations,
+            ..SolverSettings::default()
+        };
+        let path = planned_path(s);
+        let path_len_m = (path.q2 - path.q1).norm();
+        let task_in_bone = task_frame(&path);
+        let limits = CommandLimits {
+            workspace_radius_m: sc.controller.workspace_radius_mm * 1e-3,
+            max_rate_m_s: sc.controller.max_rate_mm_s * 1e-3,
+        };
+        let dt = 1.0 / sc.physics.rate_hz;
+        let teleop = sc.controller.kind == ControllerKind::Teleoperation;
+        let rates = Rates {
+            physics_hz: sc.physics.rate_hz,
+            dt,
+            servo: Every::of(servo.rate_hz, sc.physics.rate_hz),
+            tracker_hz: (!teleop).then_some(sc.tracker.rate_hz),
+            pre_steps: if teleop {
+                (POSITIONING_S / dt).round() as usize
+            } else {
+                0
+            },
+            steps: (sc.duration_s / dt).round() as usize,
+        };
+        let mode = if teleop {
+            Mode::Teleop(Box::new(teleop_model(s, &path, &task_in_bone)?))
+        } else {
+            Mode::Handheld(sc.controller.kind)
+        };
+        Ok(Model {
+            scenario: s.clone(),
+            robot,
+            geometry,
+            drive,
+            encoder,
+            solver,
+            bone: voxelize_bone(s)?,
+            cutting: cutting_model(s),
+            spindle_on: sc.bone.spindle_rpm > 0.0,
+            path,
+            path_len_m,
+            task_in_bone,
+            burr_radius_m: 0.5 * sc.robot.burr_diameter_mm * 1e-3,
+            limits,
+            rates,
+            mode,
+        })
+    }
+
+    /// The scenario file the model was compiled from.
+    pub fn file(&self) -> &Path {
+        &self.scenario.file
+    }
+
+    /// Whether the robot is teleoperated.
+    pub fn is_teleop(&self) -> bool {
+        matches!(self.mode, Mode::Teleop(_))
+    }
+}
+
+/// The master arm's model: its URDF and geometry, the mapping, the law's parameters.
+fn teleop_model(
+    s: &LoadedScenario,
+    path: &PlannedPath,
+    task_in_bone: &Isometry3<f64>,
+) -> Result<TeleopModel, UserError> {
+    let sc = &s.scenario;
+    let (Some(msec), Some(master_urdf)) = (&sc.master, &s.master_urdf_path) else {
+        return Err(UserError::input(format!(
+            "{}: master: controller.kind = \"teleoperation\" needs a [master] section",
+            s.file.display()
+        )));
+    };
+    let master_error = |e: UserError| model_error(s, "master.urdf", master_urdf, e);
+    let urdf = Urdf::load(master_urdf).map_err(master_error)?;
+    let geometry =
+        crate::models::master_geometry_from(&urdf.extensions, &master_urdf.display().to_string())
+            .map_err(|e| master_error(UserError::input(e.to_string())))?;
+    let tsec = sc.teleop.clone().unwrap_or_default();
+    let scale = tsec.scale;
+    let r = msec.reference_deg.map(f64::to_radians);
+    let mapping = TeleopMapping {
+        master_ref: mk::fk_position(&geometry, r[0], r[1], r[2]),
+        slave_ref: Point3::from((path.q1.coords + path.q2.coords) * 0.5),
+        rotation: UnitQuaternion::identity(),
+        scale,
+    };
+    let mut operator = sc.operator.clone();
+    operator.speed_m_s *= scale;
+    operator.start_offset_m = operator.start_offset_m.map(|v| v * scale);
+    operator.visual_threshold_m *= scale;
+    let capstan = msec.capstan;
+    let limit = capstan.joint_torque_limit_nm();
+    let params = TeleopParams {
+        rate_hz: sc.servo.rate_hz,
+        scale,
+        tremor_filter_hz: (tsec.tremor_filter_hz > 0.0).then_some(tsec.tremor_filter_hz),
+        fixture_stiffness_n_m: tsec.fixture_stiffness_n_m,
+        fixture_damping_n_s_m: tsec.fixture_damping_n_s_m,
+        force_feedback_scale: tsec.force_feedback_scale.unwrap_or(1.0 / scale),
+        torque_limits_nm: [limit; 3],
+        ..TeleopParams::default()
+    };
+    Ok(TeleopModel {
+        hand_origin: mapping.to_master(&path.q1),
+        hand_rotation: mapping.rotation.inverse() * task_in_bone.rotation,
+        urdf,
+        geometry,
+        mapping,
+        params,
+        haptic: tsec.haptic,
+        capstan,
+        operator,
+    })
+}
+
+/// The planned path Q₁Q₂ of a scenario (bone frame, m).
+pub fn planned_path(s: &LoadedScenario) -> PlannedPath {
+    let p = &s.scenario.path;
+    PlannedPath {
+        q1: Point3::from(Vector3::from(p.q1_mm) * 1e-3),
+        q2: Point3::from(Vector3::from(p.q2_mm) * 1e-3),
+    }
+}
+
+/// The task frame S in the bone frame: origin Q₁, X_s along Q₁→Q₂, Z_s the bone's +z made
+/// orthogonal to X_s (out of the bone), Y_s = Z_s × X_s.
+pub fn task_frame(path: &PlannedPath) -> Isometry3<f64> {
+    let x = (path.q2 - path.q1).normalize();
+    let up = Vector3::z();
+    let z = (up - x * x.dot(&up)).normalize();
+    let y = z.cross(&x);
+    let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
+    Isometry3::from_parts(
+        Translation3::from(path.q1.coords),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}
+
+/// The cutting model of a scenario.
+fn cutting_model(s: &LoadedScenario) -> CuttingModel {
+    let b = &s.scenario.bone;
+    let mut m = CuttingModel {
+        spindle_rpm: b.spindle_rpm,
+        ..CuttingModel::default()
+    };
+    if let Some(u) = b.specific_energy_j_per_mm3 {
+        m.specific_energy_j_per_m3 = u * 1e9;
+    }
+    if let Some(mu) = b.friction_coefficient {
+        m.friction_coefficient = mu;
+    }
+    m
+}
+
+/// Reads and voxelizes the bone mesh of a scenario (88 ms for the 1.5 M-voxel block).
+fn voxelize_bone(s: &LoadedScenario) -> Result<Bone, UserError> {
+    let b = &s.scenario.bone;
+    let mesh = crate::mesh::read_stl(&s.bone_mesh_path)
+        .map_err(|e| model_error(s, "bone.mesh", &s.bone_mesh_path, e))?;
+    let (lo, hi) = mesh.bounds();
+    let config = BoneConfig {
+        size_m: [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
+        voxel_m: b.voxel_mm * 1e-3,
+        lamina_thickness_m: b.lamina_thickness_mm * 1e-3,
+        safety_margin_m: b.safety_margin_mm * 1e-3,
+    };
+    Bone::from_trimesh(&mesh.vertices, &mesh.indices, &config).map_err(|e| match e.field() {
+        // The configuration's fields other than the size are checked by the scenario.
+        Some(f) if !f.starts_with("size_m") => {
+            UserError::input(format!("{}: bone: {e}", s.file.display()))
+        }
+        // The block's size is the mesh's bounding box.
+        Some(_) => model_error(
+            s,
+            "bone.mesh",
+            &s.bone_mesh_path,
+            UserError::input(format!("the mesh's bounding box is degenerate: {e}")),
+        ),
+        None => model_error(
+            s,
+            "bone.mesh",
+            &s.bone_mesh_path,
+            UserError::input(e.to_string()),
+        ),
+    })
+}
+
+/// An error from loading the model file `model` that scenario key `key` names: the message
+/// names the scenario file, the key and the model file.
+pub(crate) fn model_error(s: &LoadedScenario, key: &str, model: &Path, e: UserError) -> UserError {
+    let model = model.display().to_string();
+    let message = if e.message.contains(&model) {
+        e.message
+    } else {
+        format!("{model}: {}", e.message)
+    };
+    UserError {
+        code: e.code,
+        message: format!("{}: {key}: {message}", s.file.display()),
+    }
+}

@@ -1,0 +1,368 @@
+//! Observers of a run: what they see of each physics step ([`Frame`]), the [`Observer`] trait the
+//! recorder implements, and the metrics observer ([`Metrics`]) whose result is the run's.
+//! Observers read; they never change the run.
+
+use crate::bone::{Bone, SafetyMonitor};
+use crate::metrics::{ErrorAccumulator, MeanSd, PathErrors};
+use crate::output::UserError;
+use crate::world::handheld::HandheldWorld;
+use crate::world::master::MasterWorld;
+use controller::handheld::HandheldGeometry;
+use controller::master as mk;
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::Serialize;
+
+/// What one repetition measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunResult {
+    /// Seed of this repetition.
+    pub seed: u64,
+    /// The paper's path errors (mm).
+    pub errors: PathErrors,
+    /// Bone removed (mm³).
+    pub removed_volume_mm3: f64,
+    /// Deepest point of the groove below the top face (mm).
+    pub max_groove_depth_mm: f64,
+    /// Entries of the burr into the zone beyond the safety boundary.
+    pub safety_crossings: usize,
+    /// Time spent beyond the boundary (s).
+    pub time_beyond_boundary_s: f64,
+    /// Deepest penetration beyond the boundary (mm; ≤ 0 means never beyond).
+    pub max_penetration_mm: f64,
+    /// Largest loop-closure error over the run (mm).
+    pub max_loop_error_mm: f64,
+    /// Largest distance between the simulated burr and the closed-form FK of the simulated
+    /// slider positions, both in the base frame (mm).
+    pub max_fk_error_mm: f64,
+    /// Fraction of controller ticks with the command clamped to the compensation workspace.
+    pub saturated_fraction: f64,
+    /// Largest cutting force (N).
+    pub max_cutting_force_n: f64,
+    /// Mean cutting force while cutting (N).
+    pub mean_cutting_force_n: f64,
+    /// Physics steps taken (measured).
+    pub steps: usize,
+    /// The master arm's figures (teleoperated runs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub teleop: Option<TeleopMetrics>,
+    /// Wall-clock time of the run (s); not part of the deterministic output.
+    #[serde(skip)]
+    pub wall_s: f64,
+}
+
+/// A whole scenario's result: every repetition and their summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioResult {
+    /// Scenario name.
+    pub scenario: String,
+    /// Controller in the loop.
+    pub controller: String,
+    /// Per repetition.
+    pub runs: Vec<RunResult>,
+    /// Depth error over repetitions (mean ± sd of the per-repetition means, mm).
+    pub depth_mm: MeanSd,
+    /// Horizontal error over repetitions (mm).
+    pub horizontal_mm: MeanSd,
+    /// Combined error over repetitions (mm).
+    pub combined_mm: MeanSd,
+    /// Removed volume over repetitions (mm³).
+    pub removed_volume_mm3: MeanSd,
+    /// Safety-boundary crossings, all repetitions together.
+    pub safety_crossings: usize,
+}
+
+/// What a teleoperated run measured beyond the path errors.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TeleopMetrics {
+    /// Largest distance between the rapier master's wrist point and the D-H FK of its joint
+    /// angles (read from the bodies), mm.
+    pub max_master_fk_error_mm: f64,
+    /// Largest |θ4 + θ2 + θ3| (θ4 measured from the bodies), mrad.
+    pub max_coupling_error_mrad: f64,
+    /// Largest loop-closure error of the master's parallelograms, mm.
+    pub max_master_loop_error_mm: f64,
+    /// Largest commanded |τ_i| / limit_i over the run (≤ 1 when the saturation works).
+    pub max_torque_ratio: f64,
+    /// Largest motor torque commanded to J1, J2, J3 (N·m).
+    pub max_torque_nm: [f64; 3],
+    /// The joints' torque limits (N·m).
+    pub torque_limit_nm: [f64; 3],
+    /// Fraction of controller ticks whose haptic torque had to be scaled down.
+    pub haptic_saturated_fraction: f64,
+    /// Mean and largest haptic force requested at the handle (N).
+    pub mean_haptic_force_n: f64,
+    /// Largest haptic force requested at the handle (N).
+    pub max_haptic_force_n: f64,
+    /// Mean hand force on the handle (N), without the hand's own weight.
+    pub mean_hand_force_n: f64,
+    /// Steps with θ1, θ2 or θ3 outside Table 1's ranges. The rapier arm has no joint stops (the
+    /// file's home lies outside the ranges, see `world::master`), so a run that drives the arm
+    /// there is flagged here rather than stopped.
+    pub steps_outside_joint_ranges: usize,
+    /// Simulated time (s) at which the run was stopped because the master's mechanism came
+    /// apart in the solver (wrist point more than [`super::UNSTABLE_M`] from the D-H FK of its
+    /// joint angles, or a loop open by more): the sign of an unstable haptic loop. `None` for a
+    /// run that went to its end. The other figures cover the run up to there.
+    pub unstable_at_s: Option<f64>,
+}
+
+/// What the controller did at a tick (the frames of the steps at which it ran carry it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tick {
+    /// The command was clamped to the compensation workspace.
+    pub saturated: bool,
+    /// Teleoperation: the fraction of the haptic torque rendered (1 = none clipped).
+    pub haptic_fraction: f64,
+}
+
+/// The master's part of a [`Frame`].
+#[derive(Clone, Copy)]
+pub struct MasterFrame<'a> {
+    /// The master's world (link poses: `world.robot.link_pose(&world.physics.bodies, name)`).
+    pub world: &'a MasterWorld,
+    /// Wrist point P (master world = master base frame, m).
+    pub handle: Point3<f64>,
+    /// The hand's target for P (m).
+    pub hand_target: Point3<f64>,
+    /// Force of the hand on the handle (N), without the hand's own weight.
+    pub hand_force: Vector3<f64>,
+    /// Haptic force requested at P (N).
+    pub haptic_force: Vector3<f64>,
+    /// Motor torques commanded to J1–J3 (N·m).
+    pub torque: [f64; 3],
+    /// The slave's burr-centre command (slave world, m).
+    pub slave_target: Point3<f64>,
+    /// The joint angles θ1…θ7 read from the bodies after the step (rad).
+    pub angles: [f64; 7],
+    /// Distance between P and the D-H FK of the angles (m).
+    pub fk_error: f64,
+    /// Largest loop-closure error of the parallelograms (m).
+    pub loop_error: f64,
+}
+
+/// Everything an observer (the recorder, a debugger) may want to see of one physics step. All
+/// world-frame positions in metres.
+///
+/// In a teleoperated run `world`, `q`, `q_cmd`, `burr` and `base` are the slave's (the handheld
+/// mechanism on its fixed mount), `p_n` is the slave's burr command, `hand_target` and
+/// `hand_force` are the hand's on the master's handle (master world), there is no tracker
+/// sample, and `master` carries the master arm.
+#[derive(Clone)]
+pub struct Frame<'a> {
+    /// Step index (measured steps, from 0).
+    pub step: usize,
+    /// Simulated time at the end of the step (s).
+    pub t: f64,
+    /// Burr centre (world).
+    pub burr: Point3<f64>,
+    /// Burr centre in the task frame (x along the path, y lateral, z out of the bone).
+    pub burr_task: Point3<f64>,
+    /// The reference point P_N (world): where the burr would be with the robot at home.
+    pub p_n: Point3<f64>,
+    /// The operator's hand target for P_N (world).
+    pub hand_target: Point3<f64>,
+    /// Slider positions (m).
+    pub q: Vector3<f64>,
+    /// Slider commands (m).
+    pub q_cmd: Vector3<f64>,
+    /// Cutting force on the tool (world, N).
+    pub cutting_force: Vector3<f64>,
+    /// Hand force on the handle (world, N), without gravity compensation.
+    pub hand_force: Vector3<f64>,
+    /// The tracker sample the controller received this step, if any.
+    pub tracker: Option<crate::sensors::TrackerSample>,
+    /// The controller's tick, on the steps at which it ran.
+    pub tick: Option<Tick>,
+    /// The robot base pose (world).
+    pub base: Isometry3<f64>,
+    /// The bone pose (world).
+    pub bone: Isometry3<f64>,
+    /// The bone model, for observers that show the groove.
+    pub bone_model: &'a Bone,
+    /// Voxels removed this step.
+    pub cut: &'a crate::bone::Cut,
+    /// The burr's penetration beyond the safety boundary (m; ≤ 0 is safe).
+    pub penetration: f64,
+    /// The largest loop-closure error after this step (m).
+    pub loop_error: f64,
+    /// Physics step (s).
+    pub dt: f64,
+    /// The rapier world after this step (link poses for a recorder:
+    /// `world.robot.link_pose(&world.physics.bodies, name)`). In a teleoperated run: the slave.
+    pub world: &'a HandheldWorld,
+    /// The master arm (teleoperated runs only; its frame is the master's own world).
+    pub master: Option<MasterFrame<'a>>,
+}
+
+impl std::fmt::Debug for Frame<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Frame")
+            .field("step", &self.step)
+            .field("t", &self.t)
+            .field("burr", &self.burr)
+            .field("burr_task", &self.burr_task)
+            .field("q", &self.q)
+            .field("q_cmd", &self.q_cmd)
+            .finish_non_exhaustive()
+    }
+}
+
+/// An observer of a run: sees every measured physics step, then the run's result.
+pub trait Observer {
+    /// One measured physics step.
+    fn observe(&mut self, frame: &Frame<'_>);
+    /// The run has ended with `result`. An observer that writes a file completes it here; it
+    /// may turn a result into an error (a file that cannot be written). The default passes it
+    /// through.
+    fn finish(&mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
+        result
+    }
+}
+
+impl<F: FnMut(&Frame<'_>)> Observer for F {
+    fn observe(&mut self, frame: &Frame<'_>) {
+        self(frame)
+    }
+}
+
+/// The metrics observer: accumulates the run's [`RunResult`] from its frames.
+pub struct Metrics {
+    acc: ErrorAccumulator,
+    safety: SafetyMonitor,
+    path_len_m: f64,
+    geometry: HandheldGeometry,
+    max_loop: f64,
+    max_fk: f64,
+    saturated: usize,
+    ticks: usize,
+    max_force: f64,
+    sum_force: f64,
+    n_force: usize,
+    steps: usize,
+    /// Teleoperated runs.
+    teleop: Option<TeleopTally>,
+}
+
+/// The master's accumulators.
+#[derive(Default)]
+struct TeleopTally {
+    m: TeleopMetrics,
+    haptic_saturated: usize,
+    sum_haptic: f64,
+    sum_hand: f64,
+}
+
+impl Metrics {
+    /// Metrics of a run along a path of `path_len_m` with the robot of `geometry`;
+    /// `torque_limit_nm` for a teleoperated run.
+    pub fn new(path_len_m: f64, geometry: HandheldGeometry, torque_limit_nm: Option<f64>) -> Self {
+        Metrics {
+            acc: ErrorAccumulator::default(),
+            safety: SafetyMonitor::default(),
+            path_len_m,
+            geometry,
+            max_loop: 0.0,
+            max_fk: 0.0,
+            saturated: 0,
+            ticks: 0,
+            max_force: 0.0,
+            sum_force: 0.0,
+            n_force: 0,
+            steps: 0,
+            teleop: torque_limit_nm.map(|limit| TeleopTally {
+                m: TeleopMetrics {
+                    torque_limit_nm: [limit; 3],
+                    ..TeleopMetrics::default()
+                },
+                ..TeleopTally::default()
+            }),
+        }
+    }
+
+    /// Marks the run as stopped at `t` by an unstable haptic loop.
+    pub fn unstable_at(&mut self, t: f64) {
+        if let Some(tt) = &mut self.teleop {
+            tt.m.unstable_at_s = Some(t);
+        }
+    }
+
+    /// The repetition's result, the bone as it was left.
+    pub fn result(self, seed: u64, bone: &Bone, wall: std::time::Instant) -> RunResult {
+        let ticks = self.ticks.max(1) as f64;
+        let teleop = self.teleop.map(|mut tt| {
+            tt.m.haptic_saturated_fraction = tt.haptic_saturated as f64 / ticks;
+            tt.m.mean_haptic_force_n = tt.sum_haptic / ticks;
+            tt.m.mean_hand_force_n = tt.sum_hand / self.steps.max(1) as f64;
+            tt.m
+        });
+        RunResult {
+            seed,
+            errors: self.acc.errors(),
+            removed_volume_mm3: bone.removed_volume_m3() * 1e9,
+            max_groove_depth_mm: bone.max_groove_depth_m() * 1e3,
+            safety_crossings: self.safety.crossings(),
+            time_beyond_boundary_s: self.safety.time_beyond_s(),
+            max_penetration_mm: self.safety.max_penetration_m() * 1e3,
+            max_loop_error_mm: self.max_loop * 1e3,
+            max_fk_error_mm: self.max_fk * 1e3,
+            saturated_fraction: self.saturated as f64 / ticks,
+            max_cutting_force_n: self.max_force,
+            mean_cutting_force_n: self.sum_force / self.n_force.max(1) as f64,
+            steps: self.steps,
+            teleop,
+            wall_s: wall.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+impl Observer for Metrics {
+    fn observe(&mut self, f: &Frame<'_>) {
+        self.steps += 1;
+        if let Some(tick) = &f.tick {
+            self.ticks += 1;
+            self.saturated += tick.saturated as usize;
+        }
+        // The cutting force and the burr's penetration beyond the safety boundary.
+        let fm = f.cutting_force.norm();
+        if fm > 0.0 {
+            self.max_force = self.max_force.max(fm);
+            self.sum_force += fm;
+            self.n_force += 1;
+        }
+        self.safety.update(f.penetration, f.dt);
+        // The path errors, the loop error, the slider positions against the closed-form FK.
+        let e = &f.burr_task;
+        self.acc.add([e.x, e.y, e.z], self.path_len_m);
+        self.max_loop = self.max_loop.max(f.loop_error);
+        if let Ok(p_fk) = controller::handheld::fk(&self.geometry, &f.q) {
+            self.max_fk = self
+                .max_fk
+                .max((f.world.burr_in_base().coords - p_fk).norm());
+        }
+        let (Some(tt), Some(mf)) = (&mut self.teleop, &f.master) else {
+            return;
+        };
+        let m = &mut tt.m;
+        if let Some(tick) = &f.tick {
+            tt.haptic_saturated += (tick.haptic_fraction < 1.0) as usize;
+            let limit = m.torque_limit_nm[0];
+            for (mx, tau) in m.max_torque_nm.iter_mut().zip(mf.torque) {
+                *mx = mx.max(tau.abs());
+                m.max_torque_ratio = m.max_torque_ratio.max(tau.abs() / limit);
+            }
+            let hf = mf.haptic_force.norm();
+            tt.sum_haptic += hf;
+            m.max_haptic_force_n = m.max_haptic_force_n.max(hf);
+        }
+        let a = mf.angles;
+        m.max_master_fk_error_mm = m.max_master_fk_error_mm.max(mf.fk_error * 1e3);
+        if !(0..3).all(|i| mk::JOINT_RANGES[i].contains(a[i])) {
+            m.steps_outside_joint_ranges += 1;
+        }
+        m.max_coupling_error_mrad = m
+            .max_coupling_error_mrad
+            .max((a[3] + a[1] + a[2]).abs() * 1e3);
+        m.max_master_loop_error_mm = m.max_master_loop_error_mm.max(mf.loop_error * 1e3);
+        tt.sum_hand += mf.hand_force.norm();
+    }
+}

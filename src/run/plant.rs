@@ -1,0 +1,183 @@
+//! The plant of one repetition: the rapier worlds (the handheld robot, and in a teleoperated run
+//! the master arm), their actuators (slider drives and position loops, capstans), the bone and
+//! the cutting model. It is the only part that holds the simulation's true state.
+
+use super::model::{Mode, Model};
+use crate::actuators::capstan::Capstan;
+use crate::actuators::servo::PositionLoops;
+use crate::bone::{Bone, Cut, CuttingForce};
+use crate::output::UserError;
+use crate::world::handheld::HandheldWorld;
+use crate::world::master::MasterWorld;
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// Wrist joints θ5, θ6, θ7 are held at these angles (rad) by their motors: the slave takes
+/// the position of P only. θ6 = 90° keeps the wrist away from its singular ends.
+pub const WRIST_HOLD: [f64; 3] = [0.0, std::f64::consts::FRAC_PI_2, 0.0];
+
+/// Gains of the wrist motors (rapier's acceleration-based motors: √K ≈ 50 Hz, critically
+/// damped), as in `tests/master_world.rs`.
+const WRIST_STIFFNESS: f64 = 1e5;
+const WRIST_DAMPING: f64 = 632.5;
+
+/// The master arm with its capstan drives.
+pub struct MasterPlant {
+    /// The master's rapier world.
+    pub world: MasterWorld,
+    /// The capstan drives of J1–J3.
+    pub capstans: [Capstan; 3],
+    /// The torques (N·m) that hold J1–J3 against the arm's weight at the start: the first
+    /// command before the controller's first tick.
+    pub start_torque: [f64; 3],
+}
+
+impl MasterPlant {
+    /// The master of `model` (its base fixed at the master world's origin, z up) at the active
+    /// joint angles `theta0` (θ1–θ3), the wrist held at [`WRIST_HOLD`], the capstans preloaded
+    /// against the arm's weight there, the operator's hand mass `hand_mass_kg` at P.
+    pub fn new(model: &Model, theta0: [f64; 3], hand_mass_kg: f64) -> Result<Self, UserError> {
+        let Mode::Teleop(tm) = &model.mode else {
+            unreachable!("a master plant is built for teleoperated runs only")
+        };
+        let master_urdf = &tm.urdf.path;
+        let mut world = MasterWorld::from_urdf(
+            &tm.urdf,
+            &Isometry3::identity(),
+            &MasterWorld::solver_settings(),
+        )
+        .map_err(|e| super::model::model_error(&model.scenario, "master.urdf", master_urdf, e))?;
+        world.add_handle_mass(hand_mass_kg);
+        let theta6 = [
+            theta0[0],
+            theta0[1],
+            theta0[2],
+            WRIST_HOLD[0],
+            WRIST_HOLD[1],
+            WRIST_HOLD[2],
+        ];
+        world.set_configuration(&theta6);
+        world.set_targets(&theta6, WRIST_STIFFNESS, WRIST_DAMPING);
+        // The arm starts at rest: the cables pre-stretched by the weight they carry there.
+        let g0 = world.gravity_torques();
+        let cap = tm.capstan;
+        let capstans: [Capstan; 3] =
+            std::array::from_fn(|i| Capstan::preloaded(cap, theta0[i], g0[i]));
+        world.set_cable_springs(
+            cap.cable_stiffness_nm_per_rad,
+            &capstans.map(|c| c.mean_angle),
+        );
+        Ok(MasterPlant {
+            world,
+            capstans,
+            start_torque: [g0[0], g0[1], g0[2]],
+        })
+    }
+
+    /// One physics step of the capstans under the motor torques `tau` (N·m): each rotor moves
+    /// against its cable while the joint moves as the bodies say; the cables' rest angles
+    /// follow. `angles` are the joint angles read from the bodies before the step.
+    pub fn drive(&mut self, tau: &[f64; 3], angles: &[f64; 7], dt: f64) {
+        let omega = self.world.position_joint_velocities();
+        for i in 0..3 {
+            self.capstans[i].step(tau[i], angles[i], omega[i], dt);
+        }
+        let k = self.capstans[0].params.cable_stiffness_nm_per_rad;
+        self.world
+            .set_cable_springs(k, &self.capstans.map(|c| c.mean_angle));
+    }
+}
+
+/// The plant of one repetition.
+pub struct Plant {
+    /// The handheld robot (or the slave) and the bone's kinematic body.
+    pub robot: HandheldWorld,
+    /// The slider drives' position loops.
+    pub loops: PositionLoops,
+    /// The bone block being cut.
+    pub bone: Bone,
+    /// The cutting-force model's state.
+    pub cutting: CuttingForce,
+    /// The master arm (teleoperated runs).
+    pub master: Option<MasterPlant>,
+}
+
+impl Plant {
+    /// The robot of `model`, its burr at home at `home_burr_world`, with a fresh copy of the
+    /// bone.
+    pub fn new(model: &Model, home_burr_world: &Point3<f64>) -> Result<Plant, UserError> {
+        let s = &model.scenario;
+        let robot = HandheldWorld::from_urdf(
+            &model.robot,
+            &model.geometry,
+            home_burr_world,
+            &model.solver,
+            &model.drive,
+        )
+        .map_err(|e| super::model::model_error(s, "robot.urdf", &s.urdf_path, e))?;
+        let servo = &s.scenario.servo;
+        Ok(Plant {
+            robot,
+            loops: PositionLoops::new(servo.kp_per_s, servo.kd, model.drive.max_speed_m_s),
+            bone: model.bone.clone(),
+            cutting: CuttingForce::new(model.cutting),
+            master: None,
+        })
+    }
+
+    /// One tick of the position loops towards `q_cmd` from the encoder readings `enc`, the
+    /// drives' velocity commands held for `dt` seconds.
+    pub fn servo(&mut self, q_cmd: &Vector3<f64>, enc: &Vector3<f64>, dt: f64) {
+        let v = self.loops.update(q_cmd, enc, dt);
+        self.robot.set_drive_velocities(&v, dt);
+    }
+
+    /// The pass starts from an entry hole at the burr's position: the surgeon's first plunge
+    /// is not part of the measured pass (and a plunge in one time step would be an artificial
+    /// force impulse).
+    pub fn entry_hole(&mut self, radius: f64) {
+        let burr_bone = Isometry3::<f64>::identity().inverse() * self.robot.burr_centre();
+        self.bone.cut(&burr_bone.coords, radius);
+    }
+
+    /// Cutting at the burr's present pose (removing bone only when `remove`) on the bone at
+    /// `bone_pose`; the force is applied to the tool for the next step. Returns the cut, the
+    /// force on the tool (world, N) and the burr's penetration beyond the safety boundary (m).
+    pub fn cut(
+        &mut self,
+        bone_pose: &Isometry3<f64>,
+        spindle_on: bool,
+        radius: f64,
+        dt: f64,
+        remove: bool,
+    ) -> (Cut, Vector3<f64>, f64) {
+        let burr_bone = bone_pose.inverse() * self.robot.burr_centre();
+        let cut = if remove {
+            self.bone.cut(&burr_bone.coords, radius)
+        } else {
+            Cut::default()
+        };
+        let v_rel = bone_pose.rotation.inverse() * self.robot.burr_velocity();
+        let spin = if spindle_on { 1.0 } else { 0.0 };
+        let spindle_axis =
+            bone_pose.rotation.inverse() * (self.robot.base_pose().rotation * Vector3::z()) * spin;
+        let f_bone = self.cutting.step(
+            cut.volume_m3,
+            dt,
+            &v_rel,
+            cut.direction_from(&burr_bone.coords).as_ref(),
+            &spindle_axis,
+        );
+        let f_world = bone_pose.rotation * f_bone;
+        self.robot.set_burr_force(&f_world);
+        let penetration = self.bone.penetration(&burr_bone.coords, radius);
+        (cut, f_world, penetration)
+    }
+
+    /// Advances every world by one physics step.
+    pub fn step(&mut self) {
+        self.robot.step();
+        if let Some(m) = &mut self.master {
+            m.world.step();
+        }
+    }
+}

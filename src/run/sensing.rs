@@ -1,0 +1,91 @@
+//! The sensors of one repetition, between the plant and the controller: the optical tracker
+//! (handheld runs), the slider encoders, and the master's encoders (teleoperated runs). What
+//! they return is all the controller sees.
+
+use super::plant::{MasterPlant, Plant};
+use crate::sensors::{Encoder, Tracker, TrackerSample};
+use controller::fixture::TrackerMeasurement;
+use nalgebra::{Isometry3, Vector3};
+
+/// The master's joint encoders: J1–J3's on their capstan motors, the wrist's on its joints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MasterEncoders {
+    /// Resolution of the wrist's joint encoders (rad per count).
+    pub wrist_resolution_rad: f64,
+}
+
+impl MasterEncoders {
+    /// θ1–θ3 from the capstan motors' encoders, the cables' stretch under the last torque
+    /// command `tau_cmd` corrected (the controller knows its command and the cable's
+    /// stiffness), and θ5–θ7 from the wrist's encoders (rad).
+    pub fn read(&self, m: &MasterPlant, tau_cmd: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
+        let theta = std::array::from_fn(|i| {
+            let c = &m.capstans[i];
+            c.encoder_angle() - tau_cmd[i] / c.params.cable_stiffness_nm_per_rad
+        });
+        let a = m.world.joint_angles();
+        // As before the refactor: the wrist's angles from the bodies (issue 9, item 4 replaces
+        // them by the wrist's encoders in the next commit).
+        let wrist = [a[4], a[5], a[6]];
+        (theta, wrist)
+    }
+}
+
+/// Every sensor of a repetition.
+pub struct Sensors {
+    /// The optical tracker of the robot base's and the bone's markers (handheld runs).
+    pub tracker: Option<Tracker>,
+    /// A tracker sample delivered since the last controller tick.
+    pending: Option<TrackerSample>,
+    /// The slider encoders.
+    pub sliders: Encoder,
+    /// The master's encoders (teleoperated runs).
+    pub master: Option<MasterEncoders>,
+}
+
+impl Sensors {
+    /// Sensors with the given parts.
+    pub fn new(
+        tracker: Option<Tracker>,
+        sliders: Encoder,
+        master: Option<MasterEncoders>,
+    ) -> Sensors {
+        Sensors {
+            tracker,
+            pending: None,
+            sliders,
+            master,
+        }
+    }
+
+    /// The tracker at physics time `t` with the true poses of the base and the bone: the sample
+    /// it delivers now, if any (kept for the next controller tick).
+    pub fn track(
+        &mut self,
+        t: f64,
+        base: &Isometry3<f64>,
+        bone: &Isometry3<f64>,
+    ) -> Option<TrackerSample> {
+        let sample = self.tracker.as_mut()?.step(t, base, bone);
+        if sample.is_some() {
+            self.pending = sample;
+        }
+        sample
+    }
+
+    /// The tracker sample waiting for the controller, taken.
+    pub fn take_sample(&mut self) -> Option<TrackerMeasurement> {
+        self.pending.take().map(|m| TrackerMeasurement {
+            t_measured: m.t_measured,
+            base: m.base,
+            bone: m.bone,
+        })
+    }
+
+    /// The slider encoders' readings (m).
+    pub fn slider_encoders(&self, plant: &Plant) -> Vector3<f64> {
+        let q = plant.robot.slider_positions();
+        let e = &self.sliders;
+        Vector3::from_fn(|i, _| e.position(e.counts(q[i])))
+    }
+}

@@ -1,0 +1,436 @@
+//! The one loop of a repetition: the tick of ARCHITECTURE.md, for handheld and teleoperated runs
+//! alike (see the module documentation of [`super`] for what runs at which rate).
+
+use super::control::{Commands, Control, MasterMeasurements, Measurements};
+use super::hand::{Grip, Hand, Intent};
+use super::model::{Mode, Model, Seeds};
+use super::observe::{Frame, MasterFrame, Metrics, Observer, RunResult};
+use super::plant::{MasterPlant, Plant, WRIST_HOLD};
+use super::sensing::{MasterEncoders, Sensors};
+use super::{diverged_error, interrupted_error, RunOptions, UNSTABLE_M};
+use crate::disturbance::{Operator, Respiration};
+use crate::output::UserError;
+use crate::scenario::{param_error, ControllerKind};
+use crate::sensors::Tracker;
+use controller::master as mk;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::RigidBodyHandle;
+use std::sync::atomic::Ordering;
+
+/// A body further than this from where it started (m) has left the bench: the whole scene
+/// (block, robot, master arm) spans less than 0.5 m.
+pub const MAX_EXCURSION_M: f64 = 0.5;
+
+/// Loop closures of the handheld mechanism open by more than this (m) mean the solver has lost
+/// the mechanism: 100 times the 10 µm the default solver settings keep (BENCHMARKS.md).
+pub const MAX_LOOP_ERROR_M: f64 = 1e-3;
+
+/// Physics steps between two progress reports.
+const PROGRESS_EVERY: usize = 250;
+
+/// Watches every body of the worlds after each step: a non-finite pose, a body far from its
+/// start or open loops stop the run as diverged.
+struct Guard {
+    /// Name (the first link of the body, by name), body and start position, per world.
+    bodies: [Vec<(String, RigidBodyHandle, Vector3<f64>)>; 2],
+}
+
+impl Guard {
+    fn of(
+        robot: &crate::world::LoadedRobot,
+        bodies: &rapier3d::prelude::RigidBodySet,
+    ) -> Vec<(String, RigidBodyHandle, Vector3<f64>)> {
+        let mut v: Vec<(String, RigidBodyHandle)> =
+            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut seen = std::collections::HashSet::new();
+        v.into_iter()
+            .filter(|(_, b)| seen.insert(*b))
+            .map(|(n, b)| {
+                let p = crate::convert::vec_to_na(bodies[b].translation());
+                (n, b, p)
+            })
+            .collect()
+    }
+
+    fn new(plant: &Plant) -> Guard {
+        let r = &plant.robot;
+        let master = plant
+            .master
+            .as_ref()
+            .map(|m| Guard::of(&m.world.robot, &m.world.physics.bodies))
+            .unwrap_or_default();
+        Guard {
+            bodies: [Guard::of(&r.robot, &r.physics.bodies), master],
+        }
+    }
+
+    /// What is wrong with the worlds after a step, if anything.
+    fn check(&self, plant: &Plant, loop_error: f64) -> Option<String> {
+        let worlds = [
+            ("", Some(&plant.robot.physics.bodies)),
+            (
+                "master ",
+                plant.master.as_ref().map(|m| &m.world.physics.bodies),
+            ),
+        ];
+        for ((prefix, bodies), list) in worlds.iter().zip(&self.bodies) {
+            let Some(bodies) = bodies else { continue };
+            for (name, b, start) in list {
+                let p = crate::convert::vec_to_na(bodies[*b].translation());
+                let far = (p - start).norm();
+                if !p.iter().all(|x| x.is_finite()) || !(far <= MAX_EXCURSION_M) {
+                    return Some(format!(
+                        "{prefix}body '{name}' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from \
+                         its start (bound {MAX_EXCURSION_M} m)",
+                        p.x, p.y, p.z
+                    ));
+                }
+            }
+        }
+        if !(loop_error <= MAX_LOOP_ERROR_M) {
+            return Some(format!(
+                "the mechanism's loop closures are open by {:.4e} mm (bound {} mm)",
+                loop_error * 1e3,
+                MAX_LOOP_ERROR_M * 1e3
+            ));
+        }
+        None
+    }
+}
+
+/// Runs one repetition of `model` with `seed`, `observer` seeing every measured step.
+pub fn run_observed(
+    model: &Model,
+    seed: u64,
+    opts: &RunOptions<'_>,
+    observer: &mut dyn Observer,
+) -> Result<RunResult, UserError> {
+    let result = run(model, seed, opts, observer);
+    observer.finish(result)
+}
+
+fn run(
+    model: &Model,
+    seed: u64,
+    opts: &RunOptions<'_>,
+    observer: &mut dyn Observer,
+) -> Result<RunResult, UserError> {
+    let wall = std::time::Instant::now();
+    let s = &model.scenario;
+    let sc = &s.scenario;
+    let seeds = Seeds::of(seed);
+    let rates = model.rates;
+    let dt = rates.dt;
+    let radius = model.burr_radius_m;
+    let teleop = match &model.mode {
+        Mode::Teleop(tm) => Some(tm.as_ref()),
+        Mode::Handheld(_) => None,
+    };
+
+    // The operator: the model (in hand space when teleoperated) or a replayed trajectory.
+    let operator_params = teleop.map_or(&sc.operator, |tm| &tm.operator).clone();
+    let intent = match &s.hand_replay {
+        Some(r) => Intent::Replay(r.clone()),
+        None => Intent::Operator(Box::new(
+            Operator::new(operator_params, seeds.operator)
+                .map_err(|e| param_error(&s.file, "operator", &e))?,
+        )),
+    };
+    let respiration = Respiration::new(sc.respiration.clone(), seeds.respiration)
+        .map_err(|e| param_error(&s.file, "respiration", &e))?;
+
+    // Data: the plant, the hand on it, the sensors and the controller.
+    let bone_home = Isometry3::identity();
+    let (mut plant, mut hand, mut sensors, mut control, task_world0);
+    match teleop {
+        None => {
+            let task0_world = bone_home * model.task_in_bone;
+            let start = Hand::new(intent, sc.hand);
+            // The operator starts with the reference point at Q₁ plus its start offset.
+            let home_world = task0_world * Point3::from(start.start());
+            plant = Plant::new(model, &home_world)?;
+            plant.robot.add_hand_mass(sc.hand.mass_kg);
+            let total_mass = plant.robot.total_mass();
+            let p_home_base = plant.robot.burr_in_base();
+            hand = start.hold(Grip::Base {
+                task_world: task0_world,
+                mass_kg: total_mass,
+                gravity: Vector3::new(0.0, 0.0, 9.81 * total_mass),
+                p_home_base,
+            });
+            let tracker = Tracker::new(sc.tracker.clone(), seeds.tracker)
+                .map_err(|e| param_error(&s.file, "tracker", &e))?;
+            sensors = Sensors::new(Some(tracker), model.encoder, None);
+            control = Control::handheld(model);
+            task_world0 = task0_world;
+        }
+        Some(tm) => {
+            hand = Hand::new(intent, sc.hand).hold(Grip::Handle {
+                origin: tm.hand_origin,
+                rotation: tm.hand_rotation,
+                mass_kg: sc.hand.mass_kg,
+            });
+            // The slave: the handheld mechanism on a fixed mount, home burr at the path's middle.
+            plant = Plant::new(model, &tm.mapping.slave_ref)?;
+            plant.robot.fix_base();
+            let start = hand.start_point();
+            let theta0 = mk::ik_position(&tm.geometry, &start.coords).map_err(|e| {
+                UserError::input(format!(
+                    "{}: master.reference_deg: the path's start maps outside the master's \
+                     reach: {e}",
+                    s.file.display()
+                ))
+            })?;
+            let theta6 = [
+                theta0[0],
+                theta0[1],
+                theta0[2],
+                WRIST_HOLD[0],
+                WRIST_HOLD[1],
+                WRIST_HOLD[2],
+            ];
+            if !mk::within_ranges(&theta6) {
+                return Err(UserError::input(format!(
+                    "{}: master.reference_deg: the path's start maps outside Table 1's joint \
+                     ranges (θ1..θ3 = {:.1}°, {:.1}°, {:.1}°)",
+                    s.file.display(),
+                    theta0[0].to_degrees(),
+                    theta0[1].to_degrees(),
+                    theta0[2].to_degrees()
+                )));
+            }
+            let master = MasterPlant::new(model, theta0, sc.hand.mass_kg)?;
+            let gravity = master.world.gravity_model();
+            plant.master = Some(master);
+            sensors = Sensors::new(
+                None,
+                model.encoder,
+                Some(MasterEncoders {
+                    wrist_resolution_rad: tm.wrist_encoder_resolution_rad(),
+                }),
+            );
+            control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
+            task_world0 = model.task_in_bone;
+        }
+    }
+    let guard = Guard::new(&plant);
+    let base_home = plant.robot.base_pose();
+    let p_home_base = plant.robot.burr_in_base();
+    let mut metrics = Metrics::new(
+        model.path_len_m,
+        model.geometry,
+        teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
+    );
+
+    // State carried from tick to tick.
+    let mut q_cmd = controller::fixture::home_q(&model.geometry);
+    let mut display: Option<Vector3<f64>> = None;
+    let mut tau_cmd = plant
+        .master
+        .as_ref()
+        .map(|m| m.start_torque)
+        .unwrap_or([0.0; 3]);
+    let mut haptic_force = Vector3::zeros();
+    let mut slave_target = teleop.map_or(Point3::origin(), |tm| tm.mapping.slave_ref);
+    // The last step's cutting force (the tool's force sensor reads it; the handheld operator
+    // adapts to it) and the force feedback the teleoperated operator adapts to.
+    let mut f_cut = Vector3::zeros();
+    let mut f_feedback = Vector3::zeros();
+    let mut last_progress = 0;
+    let assisted = !matches!(model.mode, Mode::Handheld(ControllerKind::Locked));
+
+    for k in 0..rates.total_steps() {
+        if opts.interrupt.load(Ordering::Relaxed) {
+            return Err(interrupted_error());
+        }
+        if k - last_progress >= PROGRESS_EVERY {
+            if let Some(p) = opts.progress {
+                p.inc((k - last_progress) as u64);
+            }
+            last_progress = k;
+        }
+        let measuring = k >= rates.pre_steps;
+        let t = (k as f64 - rates.pre_steps as f64) * dt;
+        // 1. Respiration moves the bone (and the path drawn on it).
+        let bone_pose = if teleop.is_none() {
+            let pose = Isometry3::from_parts(
+                Translation3::from(respiration.displacement(t)),
+                UnitQuaternion::identity(),
+            ) * bone_home;
+            plant.robot.set_bone_pose(&pose);
+            pose
+        } else {
+            bone_home
+        };
+        // 2. What the operator sees, and where it moves its hand.
+        let burr = plant.robot.burr_centre();
+        let action = match &mut plant.master {
+            None => {
+                let task_world = bone_pose * model.task_in_bone;
+                let perceived = if assisted {
+                    display.map(|d| task_world.rotation.inverse() * d)
+                } else {
+                    let e = task_world.inverse() * burr;
+                    Some(Vector3::new(0.0, e.y, e.z))
+                };
+                hand.push_base(t, dt, perceived, &f_cut, &mut plant.robot)
+            }
+            Some(m) => {
+                // It watches the slave's burr against the drawn path (as unassisted), judging
+                // the error in hand units; during the positioning phase it holds its start.
+                let seen = measuring.then(|| {
+                    let e = model.task_in_bone.inverse() * burr;
+                    let scale = teleop.map_or(1.0, |tm| tm.mapping.scale);
+                    Some(Vector3::new(0.0, e.y, e.z) * scale)
+                });
+                hand.push_handle(t, dt, seen, &f_feedback, &mut m.world)
+            }
+        };
+        // 3. The tracker, at its own frame times.
+        let sample = sensors.track(t, &plant.robot.base_pose(), &bone_pose);
+        // The master's joints as the bodies hold them now (the capstans' joint side).
+        let angles = plant.master.as_ref().map(|m| m.world.joint_angles());
+        // 4. Controller and servo at the controller's rate: measurements in, commands out.
+        let tick = if rates.servo.due(k) {
+            let sliders = sensors.slider_encoders(&plant);
+            let master = match (&plant.master, &sensors.master) {
+                (Some(m), Some(enc)) => {
+                    let (theta, wrist) = enc.read(m, &tau_cmd);
+                    Some(MasterMeasurements {
+                        theta,
+                        wrist,
+                        tool_force: f_cut,
+                    })
+                }
+                _ => None,
+            };
+            // As before the refactor: the mass model refreshed from the bodies every tick (the
+            // gripper's measured opening); the next commit holds it at its start.
+            if let (Control::Teleop(law), Some(m)) = (&mut control, &plant.master) {
+                law.set_gravity_model(m.world.gravity_model());
+            }
+            let cmd: Commands = control.update(&Measurements {
+                t,
+                tracker: sensors.take_sample(),
+                sliders,
+                master,
+            });
+            q_cmd = cmd.q_cmd;
+            display = cmd.display;
+            if let (Some(out), Some(tm)) = (&cmd.teleop, teleop) {
+                slave_target = out.slave_target;
+                tau_cmd = out.master_torque;
+                haptic_force = out.haptic_force;
+                // The part of the rendered force that is cutting-force feedback (the operator
+                // adapts to it as to a tool's weight; not to the fixture's restoring force).
+                f_feedback = tm.mapping.vector_to_master(&f_cut)
+                    * tm.params.force_feedback_scale
+                    * out.haptic_fraction
+                    * if tm.haptic { 1.0 } else { 0.0 };
+            }
+            plant.servo(&q_cmd, &sliders, rates.servo_dt());
+            Some(cmd.tick)
+        } else {
+            None
+        };
+        // 5. The capstans carry the motor torques to the master's joints.
+        if let (Some(m), Some(a)) = (&mut plant.master, &angles) {
+            m.drive(&tau_cmd, a, dt);
+        }
+        // 6. Cutting at the burr's current pose (from the entry hole on); the force acts
+        //    during the next step.
+        if k == rates.pre_steps {
+            plant.entry_hole(radius);
+        }
+        let (cut, f, penetration) = plant.cut(&bone_pose, model.spindle_on, radius, dt, measuring);
+        f_cut = f;
+        if opts.inject_nan_at_step == Some(k) {
+            // A fault for testing the guard below: a non-finite force on the tool.
+            plant.robot.set_burr_force(&Vector3::repeat(f64::NAN));
+        }
+        // 7. Physics.
+        plant.step();
+        // 8. A diverged run stops here and is never reported as a result.
+        let loop_error = plant.robot.loop_error();
+        if let Some(what) = guard.check(&plant, loop_error) {
+            return Err(diverged_error(model, seed, k, t + dt, &what));
+        }
+        // The master's mechanism as the solver holds it: an unstable haptic loop (a fixture
+        // the hand's damping cannot keep passive) throws the arm about until the solver loses
+        // its chain and loops; the run stops there and says so.
+        let master_frame = match (&plant.master, teleop) {
+            (Some(m), Some(tm)) => {
+                let a = m.world.joint_angles();
+                let handle = m.world.wrist_point();
+                let fk = mk::fk_position(&tm.geometry, a[0], a[1], a[2]);
+                let fk_error = (handle.coords - fk).norm();
+                let master_loop = m.world.loop_error();
+                if !(fk_error <= UNSTABLE_M && master_loop <= UNSTABLE_M) {
+                    metrics.unstable_at(t + dt);
+                    break;
+                }
+                Some(MasterFrame {
+                    world: &m.world,
+                    handle,
+                    hand_target: action.target,
+                    hand_force: action.force,
+                    haptic_force,
+                    torque: tau_cmd,
+                    slave_target,
+                    angles: a,
+                    fk_error,
+                    loop_error: master_loop,
+                })
+            }
+            _ => None,
+        };
+        if !measuring {
+            continue;
+        }
+        // 9. Observers: the metrics and the caller's.
+        let burr = plant.robot.burr_centre();
+        let task_world = if teleop.is_none() {
+            bone_pose * model.task_in_bone
+        } else {
+            task_world0
+        };
+        let frame = Frame {
+            step: k - rates.pre_steps,
+            t: t + dt,
+            burr,
+            burr_task: task_world.inverse() * burr,
+            p_n: if teleop.is_none() {
+                plant.robot.base_pose() * p_home_base
+            } else {
+                slave_target
+            },
+            hand_target: action.target,
+            q: plant.robot.slider_positions(),
+            q_cmd,
+            cutting_force: f_cut,
+            hand_force: action.force,
+            tracker: sample,
+            tick,
+            base: if teleop.is_none() {
+                plant.robot.base_pose()
+            } else {
+                base_home
+            },
+            bone: bone_pose,
+            bone_model: &plant.bone,
+            cut: &cut,
+            penetration,
+            loop_error,
+            dt,
+            world: &plant.robot,
+            master: master_frame,
+        };
+        metrics.observe(&frame);
+        observer.observe(&frame);
+    }
+    if let Some(p) = opts.progress {
+        p.inc((rates.total_steps() - last_progress) as u64);
+    }
+    Ok(metrics.result(seed, &plant.bone, wall))
+}
