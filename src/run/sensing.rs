@@ -24,9 +24,8 @@ impl MasterEncoders {
             c.encoder_angle() - tau_cmd[i] / c.params.cable_stiffness_nm_per_rad
         });
         let a = m.world.joint_angles();
-        // As before the refactor: the wrist's angles from the bodies (issue 9, item 4 replaces
-        // them by the wrist's encoders in the next commit).
-        let wrist = [a[4], a[5], a[6]];
+        let res = self.wrist_resolution_rad;
+        let wrist = [a[4], a[5], a[6]].map(|x| (x / res).round() * res);
         (theta, wrist)
     }
 }

@@ -305,11 +305,6 @@ fn run(
                 }
                 _ => None,
             };
-            // As before the refactor: the mass model refreshed from the bodies every tick (the
-            // gripper's measured opening); the next commit holds it at its start.
-            if let (Control::Teleop(law), Some(m)) = (&mut control, &plant.master) {
-                law.set_gravity_model(m.world.gravity_model());
-            }
             let cmd: Commands = control.update(&Measurements {
                 t,
                 tracker: sensors.take_sample(),

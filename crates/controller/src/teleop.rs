@@ -532,11 +532,6 @@ impl Teleoperation {
 
     /// The controller with the arm's mass model: every tick then adds the gravity
     /// compensation of θ1–θ3, evaluated at the encoders' angles, to the motor torques.
-    pub fn set_gravity_model(&mut self, model: GravityModel) {
-        self.gravity = Some(model);
-    }
-
-    /// [`Teleoperation::set_gravity_model`], by value.
     pub fn with_gravity_model(mut self, model: GravityModel) -> Self {
         self.gravity = Some(model);
         self
