@@ -1,7 +1,7 @@
 //! Specific-energy cutting force (SPEC §6: "force × feed speed ≈ u × removal rate; u is a
 //! calibration constant").
 
-use super::{invalid, BoneError};
+use super::error::{invalid, BoneError};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 

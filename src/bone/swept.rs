@@ -1,7 +1,7 @@
 //! Reference volume swept by a ball along a polyline, clipped to the block, independent of the
 //! voxel code (for tests).
 
-use super::BoneConfig;
+use super::block::BoneConfig;
 use nalgebra::Vector3;
 use std::collections::HashMap;
 

@@ -19,7 +19,7 @@
 //! do not sum to zero means the mesh is not closed, which is reported as an error (holes in
 //! vertical faces are invisible to vertical rays and go undetected).
 
-use super::BoneError;
+use super::error::BoneError;
 use nalgebra::Vector3;
 
 /// Dense occupancy of a voxel range: `bits` holds, per column `(ix, iy)` (column index

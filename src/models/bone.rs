@@ -1,8 +1,8 @@
 //! The bone test block mesh (SPEC §4: Sawbones 50 PCF artificial bone).
 
+use super::files::ModelError;
 use super::solids::Solid;
 use super::stl::write_binary_stl;
-use super::ModelError;
 use nalgebra::Vector3;
 use std::path::Path;
 

@@ -1,6 +1,9 @@
 //! `surgbench model …`: writes the model files (URDF + meshes, the bone block mesh).
 
-use super::{write_bone_block, write_handheld_model, write_master_model, ModelError};
+use super::bone::write_bone_block;
+use super::files::ModelError;
+use super::handheld::write_handheld_model;
+use super::master::write_master_model;
 use crate::output::UserError;
 use clap::{Args, Subcommand};
 use controller::handheld::HandheldGeometry;

@@ -2,7 +2,7 @@
 //! extension elements (namespace [`SURGBENCH_NS`]), mesh checks, and forward composition of the
 //! tree's joint origins.
 
-use super::{ModelError, SURGBENCH_NS};
+use super::files::{ModelError, SURGBENCH_NS};
 use controller::handheld::HandheldGeometry;
 use controller::master::MasterGeometry;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};

@@ -16,11 +16,11 @@
 //! * `burr`: origin at the burr centre C + e·ẑ.
 
 use super::extensions::Actuator;
+use super::files::{MeshFile, ModelError};
 use super::solids::Solid;
 use super::xml::{
     exact, loop_joint_elem, num, spherical_elem, JointKind, JointSpec, LinkSpec, RobotSpec,
 };
-use super::{MeshFile, ModelError};
 use controller::handheld::{alpha, n_a, HandheldGeometry};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};

@@ -16,10 +16,10 @@
 //!   (`bar_b_joint` = θ2 + θ3); its far end closes on `link4` at J4 + o_b (`bar_b_closure`),
 //!   which holds the wrist base at link1's orientation: θ4 = −θ2 − θ3.
 
+use super::files::{MeshFile, ModelError};
 use super::handheld::write_files;
 use super::solids::Solid;
 use super::xml::{exact, loop_joint_elem, num, JointKind, JointSpec, LinkSpec, RobotSpec};
-use super::{MeshFile, ModelError};
 use controller::master::{MasterGeometry, JOINT_RANGES};
 use nalgebra::Vector3;
 use std::f64::consts::FRAC_PI_2;

@@ -5,7 +5,7 @@
 //! attribute), so the writer is a few lines and its output is byte-for-byte under our control,
 //! which the committed-files test relies on.
 
-use super::ModelError;
+use super::files::ModelError;
 
 /// A triangle: three vertices (metres), counter-clockwise seen from outside the solid.
 pub type Triangle = [[f64; 3]; 3];

@@ -1,8 +1,8 @@
 //! Deterministic URDF text: number formatting and the shared link/joint writer of both robots.
 
+use super::files::MeshFile;
 use super::solids::{mass_properties, Solid};
 use super::stl::write_binary_stl;
-use super::MeshFile;
 #[cfg(test)]
 use nalgebra::Isometry3;
 use nalgebra::Vector3;
@@ -154,7 +154,7 @@ impl RobotSpec {
             s,
             "<robot name=\"{}\" xmlns:surgbench=\"{}\">",
             attr(&self.name),
-            super::SURGBENCH_NS
+            super::files::SURGBENCH_NS
         );
         for l in &self.links {
             s.push('\n');

@@ -17,7 +17,9 @@
 //!   termination check, so best *and* mean per generation are available; it runs at gen 0
 //!   (initial population) and after each generation.
 
-use super::{feasible_min_mean, progress_bar, sanitize, Bounds, GenStats, OptResult, Problem};
+use super::common::{
+    feasible_min_mean, progress_bar, sanitize, Bounds, GenStats, OptResult, Problem,
+};
 use metaheuristics_nature::{Bounded, De, ObjFunc, Solver};
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};

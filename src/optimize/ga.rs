@@ -32,7 +32,7 @@
 //! while the elites keep the best. The paper's fixed
 //! crossover probability (0.8) is used instead of S&P's adaptive `p_c`, as SPEC §2 states.
 
-use super::{
+use super::common::{
     cmp_fitness, feasible_min_mean, progress_bar, sanitize, Bounds, GenStats, OptResult, Problem,
 };
 use rand::{Rng, SeedableRng};

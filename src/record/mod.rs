@@ -52,18 +52,7 @@ pub mod writer;
 
 pub use inspect::{inspect, EntitySummary, Inspection, MasterInspection};
 pub use layout::*;
-pub use writer::{interrupted_path, Recorder};
-
-use std::path::PathBuf;
-
-/// Where and how to record.
-#[derive(Clone, Debug)]
-pub struct RecordOptions {
-    /// The `.rrd` file to write.
-    pub path: PathBuf,
-    /// Rate of the decimated content (transforms, 3-D points, most scalars), Hz.
-    pub rate_hz: f64,
-}
+pub use writer::{interrupted_path, RecordOptions, Recorder};
 
 /// Records one run of `model` with `seed` to `opts.path` (a convenience for tests and
 /// benchmarks; the CLI passes a [`Recorder`] to [`crate::run::run_scenario`]).

@@ -2,7 +2,6 @@
 //! records).
 
 use super::layout::*;
-use super::RecordOptions;
 use crate::output::{temp_path, UserError};
 use crate::run::{Frame, MasterFrame, Observer, RunResult, INTERRUPTED_CODE};
 use crate::scenario::LoadedScenario;
@@ -17,6 +16,15 @@ use rerun::{
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// Where and how to record.
+#[derive(Clone, Debug)]
+pub struct RecordOptions {
+    /// The `.rrd` file to write.
+    pub path: PathBuf,
+    /// Rate of the decimated content (transforms, 3-D points, most scalars), Hz.
+    pub rate_hz: f64,
+}
 
 /// A buffered scalar series of fixed width, sent with `send_columns`.
 struct Series {

@@ -34,73 +34,21 @@ pub mod control;
 pub mod hand;
 pub mod model;
 pub mod observe;
+pub mod options;
 pub mod plant;
 pub mod sensing;
 pub mod tick;
 
 pub use model::{planned_path, task_frame, Model, Seeds, POSITIONING_S};
 pub use observe::{Frame, MasterFrame, Observer, RunResult, ScenarioResult, TeleopMetrics, Tick};
+pub use options::{
+    diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,
+    UNSTABLE_M,
+};
 pub use tick::run_observed;
 
 use crate::metrics::MeanSd;
 use crate::output::UserError;
-use std::sync::atomic::AtomicBool;
-
-/// A master whose wrist point strays this far (m) from the D-H FK of its joint angles, or
-/// whose loops open this far, has come apart in the solver: 100 times the accuracy the
-/// mechanism keeps in a stable run (tests/teleop.rs). The run stops and reports itself
-/// unstable ([`TeleopMetrics::unstable_at_s`]).
-pub const UNSTABLE_M: f64 = 1e-4;
-
-/// Exit code of an interrupted run (128 + SIGINT).
-pub const INTERRUPTED_CODE: i32 = 130;
-
-/// Exit code of a run that diverged (a non-finite or runaway body, open loops).
-pub const DIVERGED_CODE: i32 = 3;
-
-/// The error of a run stopped by its interrupt flag.
-pub fn interrupted_error() -> UserError {
-    UserError {
-        code: INTERRUPTED_CODE,
-        message: "interrupted".into(),
-    }
-}
-
-/// The error of a run of `model` with `seed` that diverged at step `k` (time `t`).
-pub fn diverged_error(model: &Model, seed: u64, k: usize, t: f64, what: &str) -> UserError {
-    UserError {
-        code: DIVERGED_CODE,
-        message: format!(
-            "{}: the simulation diverged at step {k} (t = {t:.4} s) of the repetition with seed \
-             {seed}: {what}. The run is not reported; smaller steps ([physics] rate_hz, \
-             substeps) or softer gains may hold it",
-            model.file().display()
-        ),
-    }
-}
-
-/// What a run is given by its caller.
-pub struct RunOptions<'a> {
-    /// Set (by the CLI's Ctrl-C handler) to stop the run at its next step.
-    pub interrupt: &'a AtomicBool,
-    /// Counts physics steps done, if given.
-    pub progress: Option<&'a indicatif::ProgressBar>,
-    /// For tests of the divergence guard: a non-finite force on the tool at this step.
-    pub inject_nan_at_step: Option<usize>,
-}
-
-/// A flag that is never set, for runs that cannot be interrupted.
-pub static NEVER: AtomicBool = AtomicBool::new(false);
-
-impl Default for RunOptions<'_> {
-    fn default() -> Self {
-        RunOptions {
-            interrupt: &NEVER,
-            progress: None,
-            inject_nan_at_step: None,
-        }
-    }
-}
 
 /// Runs one repetition of `model` with `seed` (a scenario run uses seed, seed + 1, …).
 pub fn run_once(model: &Model, seed: u64) -> Result<RunResult, UserError> {

@@ -100,7 +100,7 @@ pub struct TeleopMetrics {
     /// there is flagged here rather than stopped.
     pub steps_outside_joint_ranges: usize,
     /// Simulated time (s) at which the run was stopped because the master's mechanism came
-    /// apart in the solver (wrist point more than [`super::UNSTABLE_M`] from the D-H FK of its
+    /// apart in the solver (wrist point more than [`super::options::UNSTABLE_M`] from the D-H FK of its
     /// joint angles, or a loop open by more): the sign of an unstable haptic loop. `None` for a
     /// run that went to its end. The other figures cover the run up to there.
     pub unstable_at_s: Option<f64>,

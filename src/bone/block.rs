@@ -1,0 +1,512 @@
+//! The bone block: its configuration and errors, the voxels (parry `Voxels` + a dense bitset), cutting by the burr, the groove and the safety boundary's depth.
+
+use super::error::{invalid, BoneError};
+use super::voxelize;
+use nalgebra::Vector3;
+use parry3d::math::{IVector, Vector};
+use parry3d::shape::{SharedShape, Voxels};
+use serde::{Deserialize, Serialize};
+
+/// Largest allowed voxel edge, m (the bench's resolution requirement: 0.2 mm).
+pub const MAX_VOXEL_M: f64 = 0.2e-3;
+
+/// Integer key of a voxel, `[i, j, l]`: the voxel spans `[key·h, (key+1)·h)` in the bone frame
+/// (the same key as parry's `IVector` grid coordinates).
+pub type VoxelKey = [i32; 3];
+
+/// Geometry and resolution of the bone block (SI units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BoneConfig {
+    /// Block size `[length x, width y, depth T (z)]`, m. Default Sawbones-like 40 × 20 × 15 mm.
+    /// Used by [`Bone::block`] and [`swept_volume_m3`]; [`Bone::from_trimesh`] takes its
+    /// geometry from the mesh.
+    pub size_m: [f64; 3],
+    /// Voxel edge `h`, m; default 0.2 mm, at most [`MAX_VOXEL_M`].
+    pub voxel_m: f64,
+    /// Lamina thickness, m (SPEC §1: 2–6 mm; default 5 mm): the far side of the lamina is the
+    /// plane `z = −lamina_thickness_m`.
+    pub lamina_thickness_m: f64,
+    /// Inner cortical bone left above the far side of the lamina, m (default 1 mm): the safety
+    /// boundary is `z = −(lamina_thickness_m − safety_margin_m)`.
+    pub safety_margin_m: f64,
+}
+
+impl Default for BoneConfig {
+    fn default() -> Self {
+        Self {
+            size_m: [40e-3, 20e-3, 15e-3],
+            voxel_m: MAX_VOXEL_M,
+            lamina_thickness_m: 5e-3,
+            safety_margin_m: 1e-3,
+        }
+    }
+}
+
+impl BoneConfig {
+    /// Checks every field; the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), BoneError> {
+        const SIZE_FIELDS: [&str; 3] = ["size_m[0]", "size_m[1]", "size_m[2]"];
+        for (a, field) in SIZE_FIELDS.iter().enumerate() {
+            let s = self.size_m[a];
+            if !s.is_finite() || s <= 0.0 {
+                return Err(invalid(field, format!("must be finite and > 0, got {s}")));
+            }
+        }
+        let h = self.voxel_m;
+        if !h.is_finite() || h <= 0.0 {
+            return Err(invalid(
+                "voxel_m",
+                format!("must be finite and > 0, got {h}"),
+            ));
+        }
+        if h > MAX_VOXEL_M * (1.0 + 1e-12) {
+            return Err(invalid(
+                "voxel_m",
+                format!("must be ≤ {MAX_VOXEL_M} m (0.2 mm), got {h}"),
+            ));
+        }
+        let min_size = self.size_m.iter().copied().fold(f64::INFINITY, f64::min);
+        if h > min_size {
+            return Err(invalid(
+                "voxel_m",
+                format!("{h} m is larger than the smallest block dimension {min_size} m"),
+            ));
+        }
+        let count = self
+            .size_m
+            .iter()
+            .map(|s| (s / h).ceil() + 1.0)
+            .product::<f64>();
+        if count > voxelize::MAX_VOXELS {
+            return Err(invalid(
+                "voxel_m",
+                format!(
+                    "{h} m gives about {count:.3e} voxels (limit {:.0e})",
+                    voxelize::MAX_VOXELS
+                ),
+            ));
+        }
+        let t = self.lamina_thickness_m;
+        if !t.is_finite() || t <= 0.0 {
+            return Err(invalid(
+                "lamina_thickness_m",
+                format!("must be finite and > 0, got {t}"),
+            ));
+        }
+        if t > self.size_m[2] {
+            return Err(invalid(
+                "lamina_thickness_m",
+                format!("{t} m is thicker than the block depth {} m", self.size_m[2]),
+            ));
+        }
+        let m = self.safety_margin_m;
+        if !m.is_finite() || m < 0.0 {
+            return Err(invalid(
+                "safety_margin_m",
+                format!("must be finite and ≥ 0, got {m}"),
+            ));
+        }
+        if m >= t {
+            return Err(invalid(
+                "safety_margin_m",
+                format!("{m} m must be smaller than the lamina thickness {t} m"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The safety boundary plane's height `z = −(lamina_thickness − safety_margin)`, m.
+    pub fn boundary_z(&self) -> f64 {
+        -(self.lamina_thickness_m - self.safety_margin_m)
+    }
+}
+
+/// The result of one [`Bone::cut`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Cut {
+    /// Number of voxels removed by this call.
+    pub removed: usize,
+    /// Removed volume, m³ (`removed · h³`).
+    pub volume_m3: f64,
+    /// Centroid of the removed voxel centres (bone frame, m); `None` when nothing was removed.
+    pub centroid_bone: Option<Vector3<f64>>,
+    /// Keys of the removed voxels, in removal order (x, then y, then z ascending): the changed
+    /// region for a recorder, and the edits to replay on a collider's copy of the voxels
+    /// ([`Cut::apply_to`]).
+    pub changed_keys: Vec<VoxelKey>,
+}
+
+impl Cut {
+    /// Unit vector from `burr_centre_bone` to the removed material's centroid (the `n̂` of
+    /// [`CuttingForce::step`]); `None` when nothing was removed or the centroid is the centre.
+    pub fn direction_from(&self, burr_centre_bone: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let d = self.centroid_bone? - burr_centre_bone;
+        let n = d.norm();
+        (n > 0.0).then(|| d / n)
+    }
+
+    /// Replays this cut's removals on another copy of the voxels, e.g. the shape of the rapier
+    /// collider: `collider.shape_mut().as_voxels_mut()`. (`shape_mut` clones the whole shape if
+    /// any other `SharedShape` handle to it is alive, so build the collider from
+    /// [`Bone::shared_shape`] and keep no other handle.)
+    pub fn apply_to(&self, voxels: &mut Voxels) {
+        for k in &self.changed_keys {
+            voxels.set_voxel(IVector::new(k[0], k[1], k[2]), false);
+        }
+    }
+}
+
+/// A voxelized bone with material removal.
+#[derive(Debug, Clone)]
+pub struct Bone {
+    pub(super) config: BoneConfig,
+    pub(super) h: f64,
+    /// Key of the first voxel of the dense range.
+    pub(super) origin: [i32; 3],
+    /// Size of the dense range `[nx, ny, nz]`.
+    pub(super) dims: [usize; 3],
+    pub(super) words_per_column: usize,
+    /// Filled voxels: column `ix * ny + iy`, bit `l` of its words = voxel `origin.z + l`.
+    pub(super) bits: Vec<u64>,
+    /// Per column, the lowest removed voxel's local `l` (`u16::MAX` = nothing removed).
+    pub(super) deepest: Vec<u16>,
+    /// Lowest removed local `l` over the whole bone (`u16::MAX` = nothing removed).
+    pub(super) deepest_any: u16,
+    /// Voxel-centre coordinates `(origin + i + ½)·h` per axis, m.
+    pub(super) centres: [Vec<f64>; 3],
+    pub(super) voxels: Voxels,
+    pub(super) initial_filled: usize,
+    pub(super) removed: usize,
+}
+
+pub(super) const NONE_REMOVED: u16 = u16::MAX;
+
+impl Bone {
+    /// The default block (or `config.size_m`), built as a box triangle mesh in code and
+    /// voxelized like any mesh: `x ∈ [−L/2, L/2]`, `y ∈ [−W/2, W/2]`, `z ∈ [−T, 0]`.
+    pub fn block(config: &BoneConfig) -> Result<Self, BoneError> {
+        config.validate()?;
+        let [l, w, t] = config.size_m;
+        let (v, i) = voxelize::box_mesh(
+            Vector3::new(-l / 2.0, -w / 2.0, -t),
+            Vector3::new(l / 2.0, w / 2.0, 0.0),
+        );
+        Self::from_trimesh(&v, &i, config)
+    }
+
+    /// Voxelizes a closed triangle mesh given in the bone frame (top surface at about `z = 0`,
+    /// bone below). A voxel is filled iff its centre is inside the mesh (exact, deterministic;
+    /// see the module documentation). `config.size_m` is not used for the geometry.
+    pub fn from_trimesh(
+        vertices: &[Vector3<f64>],
+        indices: &[[u32; 3]],
+        config: &BoneConfig,
+    ) -> Result<Self, BoneError> {
+        config.validate()?;
+        let h = config.voxel_m;
+        let occ = voxelize::occupancy(vertices, indices, h)?;
+        if occ.dims[2] > NONE_REMOVED as usize {
+            return Err(BoneError::InvalidMesh(format!(
+                "the mesh is {} voxels deep (limit {})",
+                occ.dims[2], NONE_REMOVED
+            )));
+        }
+        let [_, ny, _] = occ.dims;
+        let mut keys = Vec::new();
+        for (col, words) in occ.bits.chunks_exact(occ.words_per_column).enumerate() {
+            let (ix, iy) = (col / ny, col % ny);
+            for (w, &word) in words.iter().enumerate() {
+                let mut m = word;
+                while m != 0 {
+                    let l = w * 64 + m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    keys.push(IVector::new(
+                        occ.origin[0] + ix as i32,
+                        occ.origin[1] + iy as i32,
+                        occ.origin[2] + l as i32,
+                    ));
+                }
+            }
+        }
+        if keys.is_empty() {
+            return Err(BoneError::InvalidMesh(
+                "no voxel centre lies inside the mesh".into(),
+            ));
+        }
+        let voxels = Voxels::new(Vector::splat(h as f32), &keys);
+        let columns = occ.dims[0] * occ.dims[1];
+        Ok(Self {
+            config: *config,
+            h,
+            origin: occ.origin,
+            dims: occ.dims,
+            words_per_column: occ.words_per_column,
+            bits: occ.bits,
+            deepest: vec![NONE_REMOVED; columns],
+            deepest_any: NONE_REMOVED,
+            centres: std::array::from_fn(|a| {
+                (0..occ.dims[a])
+                    .map(|i| (occ.origin[a] as f64 + i as f64 + 0.5) * h)
+                    .collect()
+            }),
+            voxels,
+            initial_filled: keys.len(),
+            removed: 0,
+        })
+    }
+
+    /// The configuration the bone was built with.
+    pub fn config(&self) -> &BoneConfig {
+        &self.config
+    }
+
+    /// Voxel edge `h`, m.
+    pub fn voxel_m(&self) -> f64 {
+        self.h
+    }
+
+    /// parry's voxel shape (bone frame = its local frame), kept in sync with every cut.
+    pub fn voxels(&self) -> &Voxels {
+        &self.voxels
+    }
+
+    /// A new `SharedShape` holding a copy of the current voxels, for a rapier collider (give it
+    /// `.density(0.0)`); replay later cuts on it with [`Cut::apply_to`].
+    pub fn shared_shape(&self) -> SharedShape {
+        SharedShape::new(self.voxels.clone())
+    }
+
+    /// Semi-open key range `[min, max)` of the dense voxel grid.
+    pub fn key_range(&self) -> [VoxelKey; 2] {
+        let o = self.origin;
+        let d = self.dims.map(|d| d as i32);
+        [o, [o[0] + d[0], o[1] + d[1], o[2] + d[2]]]
+    }
+
+    /// Centre of the voxel `key`, bone frame, m.
+    pub fn voxel_center(&self, key: VoxelKey) -> Vector3<f64> {
+        Vector3::new(
+            (key[0] as f64 + 0.5) * self.h,
+            (key[1] as f64 + 0.5) * self.h,
+            (key[2] as f64 + 0.5) * self.h,
+        )
+    }
+
+    /// Is the voxel `key` filled? (`false` outside the grid.)
+    pub fn is_filled(&self, key: VoxelKey) -> bool {
+        let mut local = [0usize; 3];
+        for a in 0..3 {
+            let d = key[a] as i64 - self.origin[a] as i64;
+            if d < 0 || d >= self.dims[a] as i64 {
+                return false;
+            }
+            local[a] = d as usize;
+        }
+        let col = local[0] * self.dims[1] + local[1];
+        let w = self.bits[col * self.words_per_column + local[2] / 64];
+        w & (1u64 << (local[2] % 64)) != 0
+    }
+
+    /// Number of filled voxels now.
+    pub fn filled_count(&self) -> usize {
+        self.initial_filled - self.removed
+    }
+
+    /// Number of filled voxels before any cut.
+    pub fn initial_count(&self) -> usize {
+        self.initial_filled
+    }
+
+    /// Bone volume before any cut, m³.
+    pub fn initial_volume_m3(&self) -> f64 {
+        self.initial_filled as f64 * self.h.powi(3)
+    }
+
+    /// Total removed volume, m³.
+    pub fn removed_volume_m3(&self) -> f64 {
+        self.removed as f64 * self.h.powi(3)
+    }
+
+    /// Memory held by the bone: parry's `Voxels::total_memory_size()` (which does not shrink as
+    /// voxels are removed) plus the dense bitset and the per-column groove depths, bytes.
+    pub fn total_memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.voxels.total_memory_size()
+            + self.bits.capacity() * std::mem::size_of::<u64>()
+            + self.deepest.capacity() * std::mem::size_of::<u16>()
+            + self.centres.iter().map(|c| c.capacity() * 8).sum::<usize>()
+    }
+
+    /// Inclusive local index range of voxel centres within `[c − r, c + r]` on `axis`, padded by
+    /// one (the exact test is done by the caller); `None` when it misses the grid.
+    fn axis_range(&self, axis: usize, c: f64, r: f64) -> Option<(usize, usize)> {
+        let o = self.origin[axis] as f64;
+        let n = self.dims[axis] as f64;
+        let inv_h = 1.0 / self.h;
+        // Truncation of clamped values instead of floor/ceil (library calls on baseline x86-64);
+        // the padding covers the difference.
+        let t0 = (c - r) * inv_h - 0.5 - o;
+        let t1 = (c + r) * inv_h - 0.5 - o;
+        if !(t1 >= -1.0 && t0 <= n) {
+            return None;
+        }
+        let lo = (t0 - 1.0).clamp(0.0, n - 1.0) as usize;
+        let hi = (t1 + 2.0).clamp(0.0, n - 1.0) as usize;
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    fn local_centre(&self, axis: usize, i: usize) -> f64 {
+        self.centres[axis][i]
+    }
+
+    /// Removes every filled voxel whose centre lies inside the closed burr sphere
+    /// (`|centre − burr_centre|² ≤ radius²`, evaluated in f64 as `dx² + dy² + dz²`), updating
+    /// parry's voxels too. Idempotent; a non-finite centre or a radius ≤ 0 removes nothing.
+    ///
+    /// Cost: one pass over the sphere's `(x, y)` columns; per column, the `z` range of the chord
+    /// (padded by one voxel) is intersected with the column's bitset words and only the filled
+    /// voxels in it are tested exactly, so a column with nothing filled there costs a square
+    /// root and a few integer operations.
+    pub fn cut(&mut self, burr_centre_bone: &Vector3<f64>, radius_m: f64) -> Cut {
+        let mut out = Cut::default();
+        let c = burr_centre_bone;
+        if !(radius_m > 0.0 && radius_m.is_finite() && c.iter().all(|v| v.is_finite())) {
+            return out;
+        }
+        let r2 = radius_m * radius_m;
+        let (Some((ix0, ix1)), Some(_), Some(_)) = (
+            self.axis_range(0, c.x, radius_m),
+            self.axis_range(1, c.y, radius_m),
+            self.axis_range(2, c.z, radius_m),
+        ) else {
+            return out;
+        };
+        let [_, ny, nz] = self.dims;
+        let wpc = self.words_per_column;
+        let inv_h = 1.0 / self.h;
+        let oz = self.origin[2] as f64;
+        let top = (nz - 1) as f64;
+        let mut sum = Vector3::zeros();
+        for ix in ix0..=ix1 {
+            let x = self.centres[0][ix];
+            let dx = x - c.x;
+            let dx2 = dx * dx;
+            if dx2 > r2 {
+                continue;
+            }
+            // Only the columns of this x slab within the sphere's circle (padded by one).
+            let Some((iy0, iy1)) = self.axis_range(1, c.y, (r2 - dx2).sqrt()) else {
+                continue;
+            };
+            for iy in iy0..=iy1 {
+                let y = self.centres[1][iy];
+                let dy = y - c.y;
+                let s = dx2 + dy * dy;
+                if s > r2 {
+                    continue;
+                }
+                // Candidate z range from the analytic chord, padded by one voxel each way; the
+                // filled bits in it are then tested exactly.
+                let zr = (r2 - s).sqrt();
+                // (`as usize` truncation of a clamped, non-negative value: `floor` and `ceil`
+                // are library calls on the baseline x86-64 target.)
+                let t0 = (c.z - zr) * inv_h - 0.5 - oz;
+                let t1 = (c.z + zr) * inv_h - 0.5 - oz;
+                let lo = (t0 - 1.0).clamp(0.0, top) as usize;
+                let hi = (t1 + 2.0).clamp(0.0, top) as usize;
+                let col = ix * ny + iy;
+                for w in lo / 64..=hi / 64 {
+                    let b0 = if w == lo / 64 { lo % 64 } else { 0 };
+                    let b1 = if w == hi / 64 { hi % 64 } else { 63 };
+                    let mask = (u64::MAX >> (63 - b1)) & (u64::MAX << b0);
+                    let mut candidates = self.bits[col * wpc + w] & mask;
+                    let mut hit = 0u64;
+                    while candidates != 0 {
+                        let b = candidates.trailing_zeros() as usize;
+                        candidates &= candidates - 1;
+                        let dz = self.centres[2][w * 64 + b] - c.z;
+                        if s + dz * dz <= r2 {
+                            hit |= 1u64 << b;
+                        }
+                    }
+                    if hit == 0 {
+                        continue;
+                    }
+                    self.bits[col * wpc + w] &= !hit;
+                    let first = (w * 64 + hit.trailing_zeros() as usize) as u16;
+                    self.deepest[col] = self.deepest[col].min(first);
+                    self.deepest_any = self.deepest_any.min(first);
+                    while hit != 0 {
+                        let l = w * 64 + hit.trailing_zeros() as usize;
+                        hit &= hit - 1;
+                        let key = [
+                            self.origin[0] + ix as i32,
+                            self.origin[1] + iy as i32,
+                            self.origin[2] + l as i32,
+                        ];
+                        self.voxels
+                            .set_voxel(IVector::new(key[0], key[1], key[2]), false);
+                        sum += Vector3::new(x, y, self.centres[2][l]);
+                        out.changed_keys.push(key);
+                    }
+                }
+            }
+        }
+        out.removed = out.changed_keys.len();
+        if out.removed > 0 {
+            self.removed += out.removed;
+            out.volume_m3 = out.removed as f64 * self.h.powi(3);
+            out.centroid_bone = Some(sum / out.removed as f64);
+        }
+        out
+    }
+
+    /// Cross-section of the groove at `x_m`: for every column `(x, y)` of the voxel slab
+    /// containing `x_m` in which something was removed, `(y of the column centre, z of the
+    /// bottom face of the deepest removed voxel)`, ordered by `y`. That `z` is the floor of the
+    /// groove as the voxels see it (the true burr floor lies within one voxel above it). A burr
+    /// centred below the surface undercuts: the profile then spans the burr's diameter while the
+    /// opening at the surface is narrower (check the top layer with [`Bone::is_filled`]). Empty
+    /// when `x_m` is outside the grid or nothing was removed there.
+    pub fn groove_profile(&self, x_m: f64) -> Vec<(f64, f64)> {
+        let i = (x_m / self.h).floor() - self.origin[0] as f64;
+        if !(i >= 0.0 && i < self.dims[0] as f64) {
+            return Vec::new();
+        }
+        let ix = i as usize;
+        let ny = self.dims[1];
+        (0..ny)
+            .filter_map(|iy| {
+                let l = self.deepest[ix * ny + iy];
+                (l != NONE_REMOVED).then(|| {
+                    (
+                        self.local_centre(1, iy),
+                        (self.origin[2] + l as i32) as f64 * self.h,
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// Deepest point of the groove below the top face `z = 0`, m: `−z` of the bottom face of
+    /// the deepest removed voxel (0 when nothing was removed).
+    pub fn max_groove_depth_m(&self) -> f64 {
+        if self.deepest_any == NONE_REMOVED {
+            0.0
+        } else {
+            -((self.origin[2] + self.deepest_any as i32) as f64 * self.h)
+        }
+    }
+
+    /// The safety boundary's height, `z = −(lamina_thickness − safety_margin)`, m.
+    pub fn boundary_z(&self) -> f64 {
+        self.config.boundary_z()
+    }
+
+    /// How far the burr's lowest point is below the safety boundary, m:
+    /// `boundary_z − (centre.z − radius)`; ≤ 0 means safe.
+    pub fn penetration(&self, burr_centre_bone: &Vector3<f64>, radius_m: f64) -> f64 {
+        self.boundary_z() - (burr_centre_bone.z - radius_m)
+    }
+}
