@@ -54,6 +54,17 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
         "(mean ± sd over repetitions of each repetition's mean distance to the path; the paper's \
          assisted figures are what the bench predicts, never a calibration target)"
     );
+    for r in results {
+        for x in r.runs.iter().filter(|x| x.samples.short) {
+            let _ = writeln!(
+                out,
+                "FLAGGED: {} seed {}: its path errors rest on {} samples, fewer than half the {} \
+                 the path implies (the burr left the path's span, or the run ended early): they \
+                 describe part of the pass only",
+                r.scenario, x.seed, x.samples.path, x.samples.path_expected
+            );
+        }
+    }
     let teleop: Vec<&&ScenarioResult> = results
         .iter()
         .filter(|r| r.runs.iter().any(|x| x.teleop.is_some()))

@@ -80,3 +80,41 @@ fn a_malformed_replay_file_is_an_input_error_naming_file_and_line() {
     assert!(o.stdout.is_empty());
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// A hand that turns back after 2 mm and holds still 3 mm before the path's start: most of the
+/// run's steps lie outside the path's span, and the run says its path errors rest on too few
+/// samples.
+#[test]
+fn a_hand_that_leaves_the_path_span_flags_its_errors() {
+    let d = dir().join("short");
+    std::fs::create_dir_all(&d).unwrap();
+    // 1 s along the path, then back to 3 mm before Q₁ and held there.
+    let mut csv = String::from("t_s,x_mm,y_mm,z_mm\n");
+    for k in 0..=40 {
+        let t = k as f64 * 0.1;
+        let x = if t <= 1.0 {
+            2.0 * t
+        } else {
+            (2.0 - 5.0 * (t - 1.0)).max(-3.0)
+        };
+        csv += &format!("{t},{x},0,0\n");
+    }
+    let f = scenario_with_replay(&d, "locked", &csv);
+    let s = scenario::load(&f).unwrap();
+    let r = surgbench::run::run_once(&surgbench::run::Model::compile(&s).unwrap(), 1).unwrap();
+    assert_eq!(r.samples.path_expected, r.samples.steps, "{:?}", r.samples);
+    assert!(r.samples.short, "{:?}", r.samples);
+    assert!(r.samples.path < r.samples.steps / 2, "{:?}", r.samples);
+    // The shipped replay of a whole pass is not flagged.
+    let whole = scenario::load(&scenario_with_replay(&dir(), "locked", &offset_line())).unwrap();
+    let w = surgbench::run::run_once(&surgbench::run::Model::compile(&whole).unwrap(), 1).unwrap();
+    assert!(!w.samples.short, "{:?}", w.samples);
+    // The text report says so.
+    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(["run".as_ref(), f.as_os_str(), "--quiet".as_ref()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("FLAGGED: "), "{text}");
+}

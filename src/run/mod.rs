@@ -40,7 +40,9 @@ pub mod sensing;
 pub mod tick;
 
 pub use model::{planned_path, task_frame, Model, Seeds, POSITIONING_S};
-pub use observe::{Frame, MasterFrame, Observer, RunResult, ScenarioResult, TeleopMetrics, Tick};
+pub use observe::{
+    Frame, MasterFrame, Observer, RunResult, Samples, ScenarioResult, TeleopMetrics, Tick,
+};
 pub use options::{
     diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,
     UNSTABLE_M,

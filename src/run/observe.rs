@@ -42,6 +42,9 @@ pub struct RunResult {
     pub mean_cutting_force_n: f64,
     /// Physics steps taken (measured).
     pub steps: usize,
+    /// How many samples each figure rests on, and whether the path errors rest on fewer than
+    /// the path implies.
+    pub samples: Samples,
     /// The master arm's figures (teleoperated runs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub teleop: Option<TeleopMetrics>,
@@ -49,6 +52,29 @@ pub struct RunResult {
     #[serde(skip)]
     pub wall_s: f64,
 }
+
+/// The samples behind a repetition's figures.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Samples {
+    /// Measured physics steps: the safety, loop, FK and force figures look at every one.
+    pub steps: usize,
+    /// Steps whose burr lay along the path (0 ≤ x_s ≤ |Q₁Q₂|): the path errors' samples.
+    pub path: usize,
+    /// The samples the path implies: the steps the intended motion takes to cover Q₁Q₂ at the
+    /// operator's speed (every measured step for a replayed hand), at most the measured steps.
+    pub path_expected: usize,
+    /// Controller ticks (the saturated fractions' denominator).
+    pub controller_ticks: usize,
+    /// Steps with a cutting force (the mean cutting force's samples).
+    pub cutting: usize,
+    /// The path errors rest on fewer than half the samples the path implies (the burr left
+    /// the path's span, or the run was cut short): the errors describe part of the pass only.
+    pub short: bool,
+}
+
+/// Below this fraction of the samples the path implies, a repetition's path errors are flagged
+/// ([`Samples::short`]).
+pub const SHORT_FRACTION: f64 = 0.5;
 
 /// A whole scenario's result: every repetition and their summary.
 #[derive(Clone, Debug, Serialize)]
@@ -241,6 +267,8 @@ pub struct Metrics {
     steps: usize,
     /// Teleoperated runs.
     teleop: Option<TeleopTally>,
+    /// The path samples the run implies (see [`Samples::path_expected`]) if it goes to its end.
+    path_expected: usize,
 }
 
 /// The master's accumulators.
@@ -255,7 +283,14 @@ struct TeleopTally {
 impl Metrics {
     /// Metrics of a run along a path of `path_len_m` with the robot of `geometry`;
     /// `torque_limit_nm` for a teleoperated run.
-    pub fn new(path_len_m: f64, geometry: HandheldGeometry, torque_limit_nm: Option<f64>) -> Self {
+    ///
+    /// `path_expected`: the path samples the run implies ([`Samples::path_expected`]).
+    pub fn new(
+        path_len_m: f64,
+        geometry: HandheldGeometry,
+        torque_limit_nm: Option<f64>,
+        path_expected: usize,
+    ) -> Self {
         Metrics {
             acc: ErrorAccumulator::default(),
             safety: SafetyMonitor::default(),
@@ -269,6 +304,7 @@ impl Metrics {
             sum_force: 0.0,
             n_force: 0,
             steps: 0,
+            path_expected,
             teleop: torque_limit_nm.map(|limit| TeleopTally {
                 m: TeleopMetrics {
                     torque_limit_nm: [limit; 3],
@@ -295,9 +331,19 @@ impl Metrics {
             tt.m.mean_hand_force_n = tt.sum_hand / self.steps.max(1) as f64;
             tt.m
         });
+        let errors = self.acc.errors();
+        let expected = self.path_expected.min(self.steps);
+        let samples = Samples {
+            steps: self.steps,
+            path: errors.samples,
+            path_expected: expected,
+            controller_ticks: self.ticks,
+            cutting: self.n_force,
+            short: (errors.samples as f64) < SHORT_FRACTION * expected as f64,
+        };
         RunResult {
             seed,
-            errors: self.acc.errors(),
+            errors,
             removed_volume_mm3: bone.removed_volume_m3() * 1e9,
             max_groove_depth_mm: bone.max_groove_depth_m() * 1e3,
             safety_crossings: self.safety.crossings(),
@@ -309,6 +355,7 @@ impl Metrics {
             max_cutting_force_n: self.max_force,
             mean_cutting_force_n: self.sum_force / self.n_force.max(1) as f64,
             steps: self.steps,
+            samples,
             teleop,
             wall_s: wall.elapsed().as_secs_f64(),
         }

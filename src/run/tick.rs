@@ -77,7 +77,16 @@ impl Guard {
         for ((prefix, bodies), list) in worlds.iter().zip(&self.bodies) {
             let Some(bodies) = bodies else { continue };
             for (name, b, start) in list {
-                let p = crate::convert::vec_to_na(bodies[*b].translation());
+                let body = &bodies[*b];
+                let (v, w) = (body.linvel(), body.angvel());
+                if !(v.is_finite() && w.is_finite()) {
+                    return Some(format!(
+                        "{prefix}body '{name}' has a non-finite velocity: linear ({}, {}, {}) m/s, \
+                         angular ({}, {}, {}) rad/s",
+                        v.x, v.y, v.z, w.x, w.y, w.z
+                    ));
+                }
+                let p = crate::convert::vec_to_na(body.translation());
                 let far = (p - start).norm();
                 if !p.iter().all(|x| x.is_finite()) || !(far <= MAX_EXCURSION_M) {
                     return Some(format!(
@@ -217,10 +226,19 @@ fn run(
     let guard = Guard::new(&plant);
     let base_home = plant.robot.base_pose();
     let p_home_base = plant.robot.burr_in_base();
+    // The path implies as many samples as the intended motion takes to cover it (every
+    // measured step when a replayed hand sets the pace).
+    let speed = sc.operator.speed_m_s;
+    let path_expected = if s.hand_replay.is_none() && speed > 0.0 {
+        ((model.path_len_m / speed * rates.physics_hz).floor() as usize).min(rates.steps)
+    } else {
+        rates.steps
+    };
     let mut metrics = Metrics::new(
         model.path_len_m,
         model.geometry,
         teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
+        path_expected,
     );
 
     // State carried from tick to tick.
@@ -238,6 +256,7 @@ fn run(
     let mut f_cut = Vector3::zeros();
     let mut f_feedback = Vector3::zeros();
     let mut last_progress = 0;
+    let held_body = if teleop.is_some() { "link5" } else { "base" };
     let assisted = !matches!(model.mode, Mode::Handheld(ControllerKind::Locked));
 
     for k in 0..rates.total_steps() {
@@ -341,8 +360,29 @@ fn run(
         let (cut, f, penetration) = plant.cut(&bone_pose, model.spindle_on, radius, dt, measuring);
         f_cut = f;
         if opts.inject_nan_at_step == Some(k) {
-            // A fault for testing the guard below: a non-finite force on the tool.
-            plant.robot.set_burr_force(&Vector3::repeat(f64::NAN));
+            // A fault for testing the guard below: the cutting model returns a NaN force.
+            f_cut = Vector3::repeat(f64::NAN);
+            plant.robot.set_burr_force(&f_cut);
+        }
+        // rapier zeroes the velocities of a world given a non-finite force (it freezes rather
+        // than fails), so what goes into the worlds is checked before they step.
+        let inputs = [
+            ("burr", "cutting force", &f_cut, "N"),
+            (held_body, "hand force", &action.force, "N"),
+            ("slider_1..3", "slider command", &q_cmd, "m"),
+        ];
+        for (body, what, v, unit) in inputs {
+            if !v.iter().all(|x| x.is_finite()) {
+                let msg = format!(
+                    "the {what} on body '{body}' is ({}, {}, {}) {unit}",
+                    v.x, v.y, v.z
+                );
+                return Err(diverged_error(model, seed, k, t, &msg));
+            }
+        }
+        if !tau_cmd.iter().all(|x| x.is_finite()) {
+            let msg = format!("the master's motor torques on 'link1'..'link3' are {tau_cmd:?} N·m");
+            return Err(diverged_error(model, seed, k, t, &msg));
         }
         // 7. Physics.
         plant.step();

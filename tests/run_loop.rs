@@ -1,0 +1,145 @@
+//! The run loop as a user meets it at its edges: a run that diverges stops with exit code 3 and
+//! its message, never as a result and with no file left behind; output into a closed pipe ends
+//! quietly.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn surgbench(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("surgbench-run-loop-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn files_in(d: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_diverging_run_exits_3_naming_the_step_and_the_body() {
+    for scenario in ["paper_assisted.toml", "teleop_haptic.toml"] {
+        let file = common::scenario_path(scenario);
+        let o = surgbench(&[
+            "run".as_ref(),
+            file.as_os_str(),
+            "--repeats".as_ref(),
+            "2".as_ref(),
+            "--inject-nan-step".as_ref(),
+            "700".as_ref(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(3), "{scenario}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains(file.to_str().unwrap()),
+            "names the file: {err}"
+        );
+        assert!(
+            err.contains("diverged at step 700"),
+            "names the step: {err}"
+        );
+        assert!(err.contains("body '"), "names the body: {err}");
+        assert!(err.contains("NaN"), "says the value: {err}");
+        assert!(err.contains("cutting force"), "says what: {err}");
+        assert!(o.stdout.is_empty(), "no result is reported");
+    }
+}
+
+#[test]
+fn a_diverging_recorded_run_leaves_no_file() {
+    let d = temp_dir("record");
+    let out = d.join("run.rrd");
+    let file = common::scenario_path("paper_assisted.toml");
+    let o = surgbench(&[
+        "run".as_ref(),
+        file.as_os_str(),
+        "--repeats".as_ref(),
+        "1".as_ref(),
+        "--record".as_ref(),
+        out.as_os_str(),
+        "--inject-nan-step".as_ref(),
+        "50".as_ref(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(files_in(&d), Vec::<PathBuf>::new(), "files were left");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn without_the_fault_the_same_run_is_a_result() {
+    // Guards the test above: the guard does not fire on the shipped scenario.
+    let mut s = common::load("paper_assisted.toml");
+    s.scenario.duration_s = 1.0;
+    let model = surgbench::run::Model::compile(&s).unwrap();
+    let r = surgbench::run::run_once(&model, 1).expect("a result");
+    assert_eq!(r.samples.steps, 1000);
+}
+
+/// `surgbench inspect FILE | head -1`: the output goes into a pipe whose reader is gone before
+/// the first line is written; the process must end quietly with exit code 0.
+#[test]
+fn inspect_into_a_closed_pipe_exits_0_without_a_panic() {
+    let d = temp_dir("pipe");
+    let rrd = d.join("short.rrd");
+    let mut s = common::load("paper_assisted.toml");
+    s.scenario.duration_s = 0.2;
+    let model = surgbench::run::Model::compile(&s).unwrap();
+    let opts = surgbench::record::RecordOptions {
+        path: rrd.clone(),
+        rate_hz: 50.0,
+    };
+    surgbench::record::record_run(&model, 1, &opts).expect("recorded");
+    for args in [vec!["inspect"], vec!["inspect", "--json"]] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
+            .args(&args)
+            .arg(&rrd)
+            .stdout(writer)
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
+        assert!(err.is_empty(), "{args:?}: nothing on stderr: {err}");
+    }
+    // And through a real `head -1`, as a user types it.
+    let sh = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "set -o pipefail; '{}' inspect '{}' | head -1",
+            env!("CARGO_BIN_EXE_surgbench"),
+            rrd.display()
+        ))
+        .output()
+        .unwrap();
+    assert!(
+        sh.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sh.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&sh.stdout).lines().count(), 1);
+    assert!(!String::from_utf8_lossy(&sh.stderr).contains("panicked"));
+    let _ = std::fs::remove_dir_all(&d);
+}
