@@ -120,7 +120,7 @@ fn paths(code: &str) -> Vec<(Option<char>, Vec<String>)> {
                     out.push((before, full));
                 }
                 // Single names in the group (`{a, b}`) are paths of one segment more.
-                for name in inner.split(|c: char| c == ',' || c == '{' || c == '}') {
+                for name in inner.split([',', '{', '}']) {
                     let name = name.trim();
                     if !name.is_empty() && name.chars().all(ident) {
                         let mut full = segs.clone();

@@ -162,7 +162,7 @@ fn removed_volume_matches_the_swept_burr_volume() {
         1,
         &run::RunOptions::default(),
         &mut |f: &run::Frame<'_>| {
-            if f.step % 5 == 0 {
+            if f.step.is_multiple_of(5) {
                 traj.push((f.bone.inverse() * f.burr).coords);
             }
         },

@@ -34,7 +34,7 @@ impl Every {
 
     /// Whether the part runs at physics step `k`.
     pub fn due(&self, k: usize) -> bool {
-        k % self.0 == 0
+        k.is_multiple_of(self.0)
     }
 }
 

@@ -88,7 +88,8 @@ impl Guard {
                 }
                 let p = crate::convert::vec_to_na(body.translation());
                 let far = (p - start).norm();
-                if !p.iter().all(|x| x.is_finite()) || !(far <= MAX_EXCURSION_M) {
+                let within = far <= MAX_EXCURSION_M; // false for NaN too
+                if !p.iter().all(|x| x.is_finite()) || !within {
                     return Some(format!(
                         "{prefix}body '{name}' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from \
                          its start (bound {MAX_EXCURSION_M} m)",
@@ -97,7 +98,8 @@ impl Guard {
                 }
             }
         }
-        if !(loop_error <= MAX_LOOP_ERROR_M) {
+        let closed = loop_error <= MAX_LOOP_ERROR_M; // false for NaN too
+        if !closed {
             return Some(format!(
                 "the mechanism's loop closures are open by {:.4e} mm (bound {} mm)",
                 loop_error * 1e3,
