@@ -143,3 +143,39 @@ fn inspect_into_a_closed_pipe_exits_0_without_a_panic() {
     assert!(!String::from_utf8_lossy(&sh.stderr).contains("panicked"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Long work shows a progress bar on standard error when it is a terminal, and nothing extra
+/// when it is not.
+#[test]
+fn a_long_run_shows_progress_only_on_a_terminal() {
+    let file = common::scenario_path("paper_assisted.toml");
+    let args = ["run", file.to_str().unwrap(), "--repeats", "6"];
+    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.stderr.is_empty(),
+        "not a terminal, yet: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // On a terminal (util-linux's `script` runs it on a pseudo-terminal), the bar appears once
+    // the run has taken 2 s.
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("note: `script` is not installed; the terminal half of this test is skipped");
+        return;
+    }
+    let cmd = format!("'{}' {}", env!("CARGO_BIN_EXE_surgbench"), args.join(" "));
+    let t = Command::new("script")
+        .args(["-q", "-e", "-c", &cmd, "/dev/null"])
+        .output()
+        .unwrap();
+    let screen = String::from_utf8_lossy(&t.stdout);
+    assert!(t.status.success(), "{screen}");
+    assert!(
+        screen.contains("of the simulated steps"),
+        "no bar: {screen}"
+    );
+    assert!(screen.contains("paper_assisted"), "{screen}");
+}

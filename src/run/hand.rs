@@ -172,10 +172,7 @@ impl Hand {
         let base = robot.base_pose();
         let p_n = base * p_home_base;
         let v_n = robot.base_velocity();
-        let tau = self.impedance.load_adaptation_time_s;
-        if tau > 0.0 {
-            self.load_comp += (-felt - self.load_comp) * (dt / tau).min(1.0);
-        }
+        adapt(&mut self.load_comp, &self.impedance, felt, dt);
         let f_hand = self
             .impedance
             .force(&target.coords, &target_vel, &p_n.coords, &v_n)
@@ -222,10 +219,7 @@ impl Hand {
         // counter-force to the steady force feedback.
         let p = master.wrist_point();
         let v = master.wrist_velocity();
-        let tau = self.impedance.load_adaptation_time_s;
-        if tau > 0.0 {
-            self.load_comp += (-felt - self.load_comp) * (dt / tau).min(1.0);
-        }
+        adapt(&mut self.load_comp, &self.impedance, felt, dt);
         let f_hand = self
             .impedance
             .force(&target.coords, &target_vel, &p.coords, &v)
@@ -237,5 +231,14 @@ impl Hand {
             target,
             force: f_hand,
         }
+    }
+}
+
+/// The learned counter-force `load_comp` to the steady load `felt`: learned over the grip's
+/// `load_adaptation_time_s` and pushed against.
+fn adapt(load_comp: &mut Vector3<f64>, grip: &HandImpedance, felt: &Vector3<f64>, dt: f64) {
+    let tau = grip.load_adaptation_time_s;
+    if tau > 0.0 {
+        *load_comp += (-felt - *load_comp) * (dt / tau).min(1.0);
     }
 }

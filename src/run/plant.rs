@@ -15,6 +15,19 @@ use nalgebra::{Isometry3, Point3, Vector3};
 /// the position of P only. θ6 = 90° keeps the wrist away from its singular ends.
 pub const WRIST_HOLD: [f64; 3] = [0.0, std::f64::consts::FRAC_PI_2, 0.0];
 
+/// The active joint angles (θ1, θ2, θ3, θ5, θ6, θ7) of a master at `theta0` (θ1–θ3) with its
+/// wrist held at [`WRIST_HOLD`].
+pub fn with_wrist_held(theta0: &[f64; 3]) -> [f64; 6] {
+    [
+        theta0[0],
+        theta0[1],
+        theta0[2],
+        WRIST_HOLD[0],
+        WRIST_HOLD[1],
+        WRIST_HOLD[2],
+    ]
+}
+
 /// Gains of the wrist motors (rapier's acceleration-based motors: √K ≈ 50 Hz, critically
 /// damped), as in `tests/master_world.rs`.
 const WRIST_STIFFNESS: f64 = 1e5;
@@ -47,14 +60,7 @@ impl MasterPlant {
         )
         .map_err(|e| super::model::model_error(&model.scenario, "master.urdf", master_urdf, e))?;
         world.add_handle_mass(hand_mass_kg);
-        let theta6 = [
-            theta0[0],
-            theta0[1],
-            theta0[2],
-            WRIST_HOLD[0],
-            WRIST_HOLD[1],
-            WRIST_HOLD[2],
-        ];
+        let theta6 = with_wrist_held(&theta0);
         world.set_configuration(&theta6);
         world.set_targets(&theta6, WRIST_STIFFNESS, WRIST_DAMPING);
         // The arm starts at rest: the cables pre-stretched by the weight they carry there.

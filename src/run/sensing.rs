@@ -17,13 +17,19 @@ pub struct MasterEncoders {
 impl MasterEncoders {
     /// θ1–θ3 from the capstan motors' encoders, the cables' stretch under the last torque
     /// command `tau_cmd` corrected (the controller knows its command and the cable's
-    /// stiffness), and θ5–θ7 from the wrist's encoders (rad).
-    pub fn read(&self, m: &MasterPlant, tau_cmd: &[f64; 3]) -> ([f64; 3], [f64; 3]) {
+    /// stiffness), and θ5–θ7 from the wrist's encoders (rad), the joints at `angles` (read
+    /// from the bodies once per step by the plant).
+    pub fn read(
+        &self,
+        m: &MasterPlant,
+        angles: &[f64; 7],
+        tau_cmd: &[f64; 3],
+    ) -> ([f64; 3], [f64; 3]) {
         let theta = std::array::from_fn(|i| {
             let c = &m.capstans[i];
             c.encoder_angle() - tau_cmd[i] / c.params.cable_stiffness_nm_per_rad
         });
-        let a = m.world.joint_angles();
+        let a = angles;
         let res = self.wrist_resolution_rad;
         let wrist = [a[4], a[5], a[6]].map(|x| (x / res).round() * res);
         (theta, wrist)

@@ -6,7 +6,7 @@ use super::hand::{Grip, Hand, Intent};
 use super::model::{Mode, Model, Seeds};
 use super::observe::{Frame, MasterFrame, Metrics, Observer, RunResult};
 use super::options::{diverged_error, interrupted_error, RunOptions, UNSTABLE_M};
-use super::plant::{MasterPlant, Plant, WRIST_HOLD};
+use super::plant::{with_wrist_held, MasterPlant, Plant};
 use super::sensing::{MasterEncoders, Sensors};
 use crate::disturbance::{Operator, Respiration};
 use crate::output::UserError;
@@ -193,14 +193,7 @@ fn run(
                     s.file.display()
                 ))
             })?;
-            let theta6 = [
-                theta0[0],
-                theta0[1],
-                theta0[2],
-                WRIST_HOLD[0],
-                WRIST_HOLD[1],
-                WRIST_HOLD[2],
-            ];
+            let theta6 = with_wrist_held(&theta0);
             if !mk::within_ranges(&theta6) {
                 return Err(UserError::input(format!(
                     "{}: master.reference_deg: the path's start maps outside Table 1's joint \
@@ -315,9 +308,9 @@ fn run(
         // 4. Controller and servo at the controller's rate: measurements in, commands out.
         let tick = if rates.servo.due(k) {
             let sliders = sensors.slider_encoders(&plant);
-            let master = match (&plant.master, &sensors.master) {
-                (Some(m), Some(enc)) => {
-                    let (theta, wrist) = enc.read(m, &tau_cmd);
+            let master = match (&plant.master, &sensors.master, &angles) {
+                (Some(m), Some(enc), Some(a)) => {
+                    let (theta, wrist) = enc.read(m, a, &tau_cmd);
                     Some(MasterMeasurements {
                         theta,
                         wrist,
