@@ -856,8 +856,8 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
         .iter()
         .map(|f| crate::scenario::load(f))
         .collect::<Result<_, _>>()?;
-    if a.repeats == Some(0) {
-        return Err(UserError::input("--repeats must be at least 1"));
+    for s in &loaded {
+        crate::scenario::check_overrides(s, a.seed, a.repeats)?;
     }
     if a.record.is_some() && loaded.len() > 1 {
         return Err(UserError::input(

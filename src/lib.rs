@@ -34,4 +34,5 @@ pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod teleop;
+pub mod validate;
 pub mod world;

@@ -1,5 +1,7 @@
 //! Grinding scenarios: TOML files parsed with serde (unknown keys rejected), validated as a
-//! whole so that every bad key is reported at once, with the file and the key.
+//! whole so that every bad key is reported at once, with the file and the key. Every key has a
+//! documented range ([`KEYS`] and the tables of the other sections, gathered by
+//! [`crate::validate::all_keys`]; docs/scenario_keys.md lists them).
 //!
 //! Units: every field carries its unit in its name (`_mm`, `_s`, `_hz`, …). Paths to models are
 //! relative to the scenario file.
@@ -7,6 +9,7 @@
 use crate::disturbance::{HandImpedance, OperatorParams, RespirationParams};
 use crate::output::UserError;
 use crate::sensors::TrackerParams;
+use crate::validate::{check_structure, closed, number, open, Key, Kind, Problem, Problems};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -310,261 +313,810 @@ pub struct LoadedScenario {
     pub bone_cache: std::sync::OnceLock<crate::bone::Bone>,
 }
 
-/// Collects validation messages as `key: message`.
-#[derive(Default)]
-struct Problems(Vec<String>);
+/// Largest scenario file read (bytes): a scenario is a page of TOML; the bound keeps
+/// `surgbench run /dev/zero` or a mistyped huge file from filling the memory.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
-impl Problems {
-    fn finite_positive(&mut self, key: &str, v: f64) {
-        if !v.is_finite() {
-            self.0
-                .push(format!("{key}: must be a finite number (got {v})"));
-        } else if v <= 0.0 {
-            self.0.push(format!("{key}: must be positive (got {v})"));
-        }
-    }
-    fn finite_non_negative(&mut self, key: &str, v: f64) {
-        if !v.is_finite() {
-            self.0
-                .push(format!("{key}: must be a finite number (got {v})"));
-        } else if v < 0.0 {
-            self.0
-                .push(format!("{key}: must not be negative (got {v})"));
-        }
-    }
-    fn finite(&mut self, key: &str, v: &[f64]) {
-        if v.iter().any(|x| !x.is_finite()) {
-            self.0
-                .push(format!("{key}: must be finite numbers (got {v:?})"));
-        }
-    }
-    fn check(&mut self, key: &str, ok: bool, msg: &str) {
-        if !ok {
-            self.0.push(format!("{key}: {msg}"));
-        }
-    }
-}
+/// Largest solver work of one repetition, in solver iterations (steps × substeps × PGS
+/// iterations): 1500 times the paper's run (10 s at 1 kHz, 16 × 4), about an hour of CPU.
+pub const MAX_SOLVER_ITERATIONS: f64 = 1e9;
+
+/// Choices of `controller.kind`, as the file writes them.
+const KINDS: &[&str] = &[
+    "locked",
+    "virtual_fixture",
+    "virtual_fixture_feed_forward",
+    "teleoperation",
+];
+
+/// The keys of the top level and of `[robot]`, `[controller]`, `[servo]`, `[physics]`,
+/// `[bone]` and `[path]`, with the range of each (see [`crate::validate`]).
+pub const KEYS: &[Key] = &[
+    NAME,
+    DESCRIPTION,
+    SEED,
+    REPEATS,
+    DURATION,
+    RECORD,
+    HAND_REPLAY,
+    ROBOT_URDF,
+    BURR,
+    KIND,
+    WORKSPACE,
+    MAX_RATE,
+    SERVO_RATE,
+    SERVO_KP,
+    SERVO_KD,
+    SERVO_VELOCITY_GAIN,
+    SERVO_COUNTS,
+    PHYSICS_RATE,
+    SUBSTEPS,
+    PGS,
+    BONE_MESH,
+    VOXEL,
+    LAMINA,
+    MARGIN,
+    SPECIFIC_ENERGY,
+    FRICTION,
+    SPINDLE,
+    Q1,
+    Q2,
+];
+
+const NAME: Key = Key::other(
+    "name",
+    "—",
+    Kind::Text { nonempty: true },
+    "names the scenario's row in the reports",
+)
+.required();
+const DESCRIPTION: Key = Key::other(
+    "description",
+    "\"\"",
+    Kind::Text { nonempty: false },
+    "free text (the file holds at most 1 MiB)",
+);
+const SEED: Key = Key::integer(
+    "seed",
+    "",
+    "1",
+    0,
+    i64::MAX as i128,
+    "any seed (TOML integers end at 2⁶³ − 1); repetition k runs seed + k",
+)
+.rule("with --seed, seed + repeats − 1 ≤ 2⁶⁴ − 1");
+const REPEATS: Key = Key::integer(
+    "repeats",
+    "",
+    "5",
+    1,
+    10_000,
+    "the paper runs 5; 10 000 puts the standard error of a mean at 1 % of its sd, about 7 CPU-hours of the paper's run (2.5 s each)",
+);
+const DURATION: Key = Key::number(
+    "duration_s",
+    "s",
+    "10",
+    closed(0.001),
+    closed(600.0),
+    "the paper's pass takes 10 s; a lamina is ground in minutes; 600 s of simulation costs about 2.5 CPU-minutes at the defaults",
+)
+.rule("duration_s × physics.rate_hz × physics.substeps × physics.pgs_iterations ≤ 1e9 solver iterations");
+const RECORD: Key = Key::other(
+    "record",
+    "(none)",
+    Kind::OutputFile,
+    "a rerun recording of the first repetition",
+);
+const HAND_REPLAY: Key = Key::other(
+    "hand_replay",
+    "(none)",
+    Kind::File,
+    "a CSV `t_s,x_mm,y_mm,z_mm` of at most 64 MiB; every row is checked at load",
+)
+.rule("not with teleoperation");
+const ROBOT_URDF: Key = Key::other(
+    "robot.urdf",
+    "—",
+    Kind::File,
+    "the handheld robot's URDF (`surgbench model handheld`), checked at load",
+)
+.required();
+const BURR: Key = Key::number(
+    "robot.burr_diameter_mm",
+    "mm",
+    "3",
+    closed(0.5),
+    closed(10.0),
+    "laminectomy burrs are 2–6 mm; each cut scans the voxels of the burr's cube, (d / voxel)³ of them",
+);
+const KIND: Key = Key::other(
+    "controller.kind",
+    "—",
+    Kind::Choice(KINDS),
+    "the control laws the bench has",
+)
+.required()
+.rule("\"teleoperation\" needs [master]; [master] and [teleop] only with it");
+const WORKSPACE: Key = Key::number(
+    "controller.workspace_radius_mm",
+    "mm",
+    "10",
+    open(0.0),
+    closed(50.0),
+    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm",
+);
+const MAX_RATE: Key = Key::number(
+    "controller.max_rate_mm_s",
+    "mm/s",
+    "50",
+    open(0.0),
+    closed(1000.0),
+    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts",
+);
+const SERVO_RATE: Key = Key::number(
+    "servo.rate_hz",
+    "Hz",
+    "1000",
+    closed(200.0),
+    closed(100_000.0),
+    "SPEC §3: EtherCAT at 1 kHz; the teleoperation's 50 Hz velocity filter needs 200 Hz to stay well below Nyquist",
+)
+.rule("≤ physics.rate_hz");
+const SERVO_KP: Key = Key::number(
+    "servo.kp_per_s",
+    "1/s",
+    "150",
+    open(0.0),
+    closed(5000.0),
+    "150/s puts the loop's bandwidth at the drive's acceleration limit; 5000/s is far past the drives' bandwidth",
+);
+const SERVO_KD: Key = Key::number(
+    "servo.kd",
+    "",
+    "0",
+    closed(0.0),
+    closed(10.0),
+    "a dimensionless derivative gain; 10 amplifies the encoder's quantisation tenfold",
+);
+const SERVO_VELOCITY_GAIN: Key = Key::number(
+    "servo.velocity_gain_n_s_m",
+    "N·s/m",
+    "5000",
+    open(0.0),
+    closed(100_000.0),
+    "the drives' inner velocity loop as a rapier motor; 20× the default stays well resolved by the solver",
+);
+const SERVO_COUNTS: Key = Key::integer(
+    "servo.encoder_counts_per_rev",
+    "",
+    "8192",
+    1,
+    1 << 24,
+    "a 2048-line encoder read ×4; 24 bits is the finest motor encoder sold",
+);
+const PHYSICS_RATE: Key = Key::number(
+    "physics.rate_hz",
+    "Hz",
+    "1000",
+    closed(1000.0),
+    closed(100_000.0),
+    "the servo runs at 1 kHz; every step costs solver time, 100 kHz is 100× the default's",
+);
+const SUBSTEPS: Key = Key::integer(
+    "physics.substeps",
+    "",
+    "16",
+    1,
+    256,
+    "16 keeps the loops closed within 10 µm (BENCHMARKS.md); solver time grows linearly",
+);
+const PGS: Key = Key::integer(
+    "physics.pgs_iterations",
+    "",
+    "4",
+    1,
+    64,
+    "4 per substep (BENCHMARKS.md); solver time grows linearly",
+);
+const BONE_MESH: Key = Key::other(
+    "bone.mesh",
+    "—",
+    Kind::File,
+    "the block's STL (`surgbench model bone`), checked at load",
+)
+.required()
+.rule("its bounding box holds at most 2e8 voxels of bone.voxel_mm");
+const VOXEL: Key = Key::number(
+    "bone.voxel_mm",
+    "mm",
+    "0.2",
+    closed(0.05),
+    closed(0.2),
+    "the bench's resolution requirement is 0.2 mm; memory and voxelizing time grow as 1/voxel³ (0.05 mm: 96 M voxels for the 40 × 20 × 15 mm block)",
+)
+.rule("≤ the block's smallest dimension");
+const LAMINA: Key = Key::number(
+    "bone.lamina_thickness_mm",
+    "mm",
+    "5",
+    open(0.0),
+    closed(20.0),
+    "SPEC §1: 2–6 mm; no lamina is thicker than 20 mm",
+)
+.rule("≤ the block's depth (the mesh's z extent)");
+const MARGIN: Key = Key::number(
+    "bone.safety_margin_mm",
+    "mm",
+    "1",
+    closed(0.0),
+    closed(20.0),
+    "SPEC §1: about 1 mm of bone is left above the dura",
+)
+.rule("< bone.lamina_thickness_mm");
+const SPECIFIC_ENERGY: Key = Key::number(
+    "bone.specific_energy_j_per_mm3",
+    "J/mm³",
+    "0.00025",
+    closed(0.0),
+    closed(0.01),
+    "0.25 N/mm² gives the reported 1–1.7 N; at 40× the force sits at its 10 N clamp anyway",
+);
+const FRICTION: Key = Key::number(
+    "bone.friction_coefficient",
+    "",
+    "0.3",
+    closed(0.0),
+    closed(2.0),
+    "the burr's walking force per feed force; above 2 no dry contact behaves so",
+);
+const SPINDLE: Key = Key::number(
+    "bone.spindle_rpm",
+    "rpm",
+    "15000",
+    closed(0.0),
+    closed(100_000.0),
+    "the paper: 15 000 rpm; high-speed surgical drills stop near 100 000 rpm (0 = stopped)",
+);
+const Q1: Key = Key::number(
+    "path.q1_mm",
+    "mm",
+    "—",
+    closed(-100.0),
+    closed(100.0),
+    "bone frame; a vertebra-sized block lies within 100 mm of its top face's centre",
+)
+.array(3)
+.required();
+const Q2: Key = Key::number(
+    "path.q2_mm",
+    "mm",
+    "—",
+    closed(-100.0),
+    closed(100.0),
+    "bone frame, as Q1",
+)
+.array(3)
+.required()
+.rule("at least 1 mm from Q1 in x, y");
+
+/// The `[master]` keys (teleoperation).
+pub const MASTER_KEYS: &[Key] = &[MASTER_URDF, MASTER_REFERENCE];
+
+const MASTER_URDF: Key = Key::other(
+    "master.urdf",
+    "—",
+    Kind::File,
+    "the master arm's URDF (`surgbench model master`), checked at load",
+)
+.required();
+const MASTER_REFERENCE: Key = Key::number(
+    "master.reference_deg",
+    "°",
+    "[0, -75, 90]",
+    closed(-180.0),
+    closed(180.0),
+    "joint angles; Table 1 bounds each joint",
+)
+.array(3)
+.rule("θ1 −80…80°, θ2 −120…−30°, θ3 45…135° (Table 1); the path's start must map inside the master's reach and ranges for every seed");
+
+/// The `[teleop]` keys (teleoperation).
+pub const TELEOP_KEYS: &[Key] = &[
+    TELEOP_SCALE,
+    TELEOP_TREMOR_FILTER,
+    TELEOP_HAPTIC,
+    TELEOP_STIFFNESS,
+    TELEOP_DAMPING,
+    TELEOP_FORCE_SCALE,
+];
+
+const TELEOP_SCALE: Key = Key::number(
+    "teleop.scale",
+    "",
+    "3",
+    closed(0.2),
+    closed(10.0),
+    "1:3 by default; at 1:10 the 20 mm path spans 200 mm of the master's reach",
+);
+const TELEOP_TREMOR_FILTER: Key = Key::number(
+    "teleop.tremor_filter_hz",
+    "Hz",
+    "0",
+    closed(0.0),
+    closed(100.0),
+    "0 = off; 3 Hz filters 6–12 Hz tremor; a cutoff above the tremor band filters nothing",
+)
+.rule("0 or 0.1 ≤ x < servo.rate_hz / 2");
+const TELEOP_HAPTIC: Key = Key::other(
+    "teleop.haptic",
+    "true",
+    Kind::Bool,
+    "renders the fixture and the force feedback",
+);
+const TELEOP_STIFFNESS: Key = Key::number(
+    "teleop.fixture_stiffness_n_m",
+    "N/m",
+    "1000",
+    closed(0.0),
+    closed(20_000.0),
+    "stable up to 1000 N/m; the README's sweep goes to 20 000 N/m, where every seed is unstable",
+);
+const TELEOP_DAMPING: Key = Key::number(
+    "teleop.fixture_damping_n_s_m",
+    "N·s/m",
+    "5",
+    closed(0.0),
+    closed(100.0),
+    "5 N·s/m against the hand's 6; far more than the hand's damping cannot be rendered passively",
+);
+const TELEOP_FORCE_SCALE: Key = Key::number(
+    "teleop.force_feedback_scale",
+    "",
+    "1 / teleop.scale",
+    closed(0.0),
+    closed(10.0),
+    "power-consistent at 1 / scale; 10 turns a 1 N cut into 10 N at the hand, past the motors",
+);
 
 impl Scenario {
-    /// Every problem of the scenario, as `key: message` lines (empty when valid).
-    pub fn problems(&self) -> Vec<String> {
-        let mut p = Problems::default();
-        p.check("name", !self.name.trim().is_empty(), "must not be empty");
-        p.check("repeats", self.repeats >= 1, "must be at least 1");
-        p.finite_positive("duration_s", self.duration_s);
-        p.finite_positive("robot.burr_diameter_mm", self.robot.burr_diameter_mm);
-        p.finite_positive(
-            "controller.workspace_radius_mm",
-            self.controller.workspace_radius_mm,
-        );
-        p.finite_positive("controller.max_rate_mm_s", self.controller.max_rate_mm_s);
-        let s = &self.servo;
-        p.finite_positive("servo.rate_hz", s.rate_hz);
-        p.finite_positive("servo.kp_per_s", s.kp_per_s);
-        p.finite_positive("servo.velocity_gain_n_s_m", s.velocity_gain_n_s_m);
-        p.finite_non_negative("servo.kd", s.kd);
+    /// Every problem of the scenario (empty when valid): each key's range, and the rules that
+    /// link keys. The model files are checked by [`parse`].
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
         p.check(
-            "servo.encoder_counts_per_rev",
-            s.encoder_counts_per_rev > 0,
-            "must be positive",
+            NAME.key,
+            format!("{:?}", self.name),
+            !self.name.trim().is_empty(),
+            NAME.allowed(),
         );
+        p.int(&REPEATS, self.repeats);
+        p.num(&DURATION, self.duration_s);
         let ph = &self.physics;
-        p.finite_positive("physics.rate_hz", ph.rate_hz);
+        let work = self.duration_s * ph.rate_hz * ph.substeps as f64 * ph.pgs_iterations as f64;
+        let solver_in_range = PHYSICS_RATE.contains(ph.rate_hz)
+            && SUBSTEPS.contains_integer(ph.substeps as i128)
+            && PGS.contains_integer(ph.pgs_iterations as i128);
         p.check(
-            "physics.rate_hz",
-            ph.rate_hz.is_nan() || ph.rate_hz >= 1000.0,
-            "must be at least 1000 Hz (the servo runs at 1 kHz)",
+            DURATION.key,
+            format!(
+                "{} (× physics.rate_hz {} × {} substeps × {} iterations = {} solver iterations)",
+                number(self.duration_s),
+                number(ph.rate_hz),
+                ph.substeps,
+                ph.pgs_iterations,
+                number(work)
+            ),
+            !solver_in_range || !(work > MAX_SOLVER_ITERATIONS),
+            format!(
+                "short enough for ≤ {} solver iterations per repetition (about an hour of CPU)",
+                number(MAX_SOLVER_ITERATIONS)
+            ),
         );
+        p.num(&BURR, self.robot.burr_diameter_mm);
+        p.num(&WORKSPACE, self.controller.workspace_radius_mm);
+        p.num(&MAX_RATE, self.controller.max_rate_mm_s);
+        let s = &self.servo;
+        p.num(&SERVO_RATE, s.rate_hz);
         p.check(
-            "servo.rate_hz",
-            s.rate_hz.is_nan() || s.rate_hz <= ph.rate_hz,
-            "must not exceed physics.rate_hz",
+            SERVO_RATE.key,
+            number(s.rate_hz),
+            !(s.rate_hz > ph.rate_hz),
+            format!("≤ physics.rate_hz = {}", number(ph.rate_hz)),
         );
-        p.check("physics.substeps", ph.substeps >= 1, "must be at least 1");
-        p.check(
-            "physics.pgs_iterations",
-            ph.pgs_iterations >= 1,
-            "must be at least 1",
-        );
+        p.num(&SERVO_KP, s.kp_per_s);
+        p.num(&SERVO_KD, s.kd);
+        p.num(&SERVO_VELOCITY_GAIN, s.velocity_gain_n_s_m);
+        p.int(&SERVO_COUNTS, s.encoder_counts_per_rev);
+        p.num(&PHYSICS_RATE, ph.rate_hz);
+        p.int(&SUBSTEPS, ph.substeps as u64);
+        p.int(&PGS, ph.pgs_iterations as u64);
         let b = &self.bone;
-        p.finite_positive("bone.voxel_mm", b.voxel_mm);
+        p.num(&VOXEL, b.voxel_mm);
+        p.num(&LAMINA, b.lamina_thickness_mm);
+        p.num(&MARGIN, b.safety_margin_mm);
         p.check(
-            "bone.voxel_mm",
-            b.voxel_mm.is_nan() || b.voxel_mm <= 0.2,
-            "must be at most 0.2 mm",
-        );
-        p.finite_positive("bone.lamina_thickness_mm", b.lamina_thickness_mm);
-        p.finite_non_negative("bone.safety_margin_mm", b.safety_margin_mm);
-        p.check(
-            "bone.safety_margin_mm",
-            b.safety_margin_mm.is_nan() || b.safety_margin_mm < b.lamina_thickness_mm,
-            "must be smaller than bone.lamina_thickness_mm",
+            MARGIN.key,
+            number(b.safety_margin_mm),
+            !(b.safety_margin_mm >= b.lamina_thickness_mm),
+            format!(
+                "< bone.lamina_thickness_mm = {}",
+                number(b.lamina_thickness_mm)
+            ),
         );
         if let Some(u) = b.specific_energy_j_per_mm3 {
-            p.finite_non_negative("bone.specific_energy_j_per_mm3", u);
+            p.num(&SPECIFIC_ENERGY, u);
         }
         if let Some(mu) = b.friction_coefficient {
-            p.finite_non_negative("bone.friction_coefficient", mu);
+            p.num(&FRICTION, mu);
         }
-        p.finite_non_negative("bone.spindle_rpm", b.spindle_rpm);
-        p.finite("path.q1_mm", &self.path.q1_mm);
-        p.finite("path.q2_mm", &self.path.q2_mm);
+        p.num(&SPINDLE, b.spindle_rpm);
+        p.nums(&Q1, &self.path.q1_mm);
+        p.nums(&Q2, &self.path.q2_mm);
         let len: f64 = (0..3)
             .map(|i| (self.path.q2_mm[i] - self.path.q1_mm[i]).powi(2))
             .sum::<f64>()
             .sqrt();
-        p.check("path", len > 1.0, "Q1 and Q2 must be at least 1 mm apart");
+        p.check(
+            "path",
+            format!("{} mm between Q1 and Q2", number(len)),
+            !(len <= 1.0),
+            "Q1 and Q2 at least 1 mm apart",
+        );
+        let across = (self.path.q2_mm[0] - self.path.q1_mm[0])
+            .hypot(self.path.q2_mm[1] - self.path.q1_mm[1]);
+        p.check(
+            "path",
+            format!("{} mm between Q1 and Q2 in x, y", number(across)),
+            !(across < 1.0),
+            "Q1 and Q2 at least 1 mm apart horizontally (the task frame's Z_s is the bone's up made orthogonal to the path)",
+        );
         let teleop = self.controller.kind == ControllerKind::Teleoperation;
         p.check(
             "master",
+            if self.master.is_some() {
+                "[master]"
+            } else {
+                "(missing)"
+            },
             teleop == self.master.is_some(),
             if teleop {
-                "controller.kind = \"teleoperation\" needs a [master] section"
+                "given: controller.kind = \"teleoperation\" needs a [master] section"
             } else {
-                "only with controller.kind = \"teleoperation\""
+                "left out: [master] only with controller.kind = \"teleoperation\""
             },
         );
         p.check(
             "teleop",
+            "[teleop]",
             teleop || self.teleop.is_none(),
-            "only with controller.kind = \"teleoperation\"",
+            "left out: [teleop] only with controller.kind = \"teleoperation\"",
         );
         if teleop {
             p.check(
                 "respiration.amplitude_m",
+                number(self.respiration.amplitude_m),
                 self.respiration.amplitude_m == 0.0,
-                "must be 0 with teleoperation (the fixed-mount slave has no tracker in its loop)",
+                "0 with teleoperation (the fixed-mount slave has no tracker in its loop)",
             );
             p.check(
                 "hand_replay",
+                self.hand_replay
+                    .as_ref()
+                    .map_or(String::new(), |h| format!("{:?}", h.display().to_string())),
                 self.hand_replay.is_none(),
-                "not supported with teleoperation",
+                "left out with teleoperation (not supported)",
             );
         }
         if let Some(m) = &self.master {
-            p.finite("master.reference_deg", &m.reference_deg);
+            p.nums(&MASTER_REFERENCE, &m.reference_deg);
             for (i, deg) in m.reference_deg.iter().enumerate() {
                 let r = controller::master::JOINT_RANGES[i];
                 let rad = deg.to_radians();
-                if rad.is_finite() && !r.contains(rad) {
-                    p.0.push(format!(
-                        "master.reference_deg: θ{} = {deg}° is outside Table 1's range {:.0}…{:.0}°",
+                p.check(
+                    &format!("{}[{i}]", MASTER_REFERENCE.key),
+                    number(*deg),
+                    !rad.is_finite() || r.contains(rad),
+                    format!(
+                        "within Table 1's range of θ{}: {:.0} ≤ x ≤ {:.0}°",
                         i + 1,
                         r.min.to_degrees(),
                         r.max.to_degrees()
-                    ));
-                }
+                    ),
+                );
             }
-            for e in m.capstan.problems() {
-                p.0.push(format!("master.capstan.{e}"));
-            }
+            p.0.extend(m.capstan.problems().0);
         }
         if let Some(t) = &self.teleop {
-            p.finite_positive("teleop.scale", t.scale);
-            p.finite_non_negative("teleop.tremor_filter_hz", t.tremor_filter_hz);
+            p.num(&TELEOP_SCALE, t.scale);
+            p.num(&TELEOP_TREMOR_FILTER, t.tremor_filter_hz);
+            let fc = t.tremor_filter_hz;
             p.check(
-                "teleop.tremor_filter_hz",
-                t.tremor_filter_hz.is_nan() || t.tremor_filter_hz < 0.5 * self.servo.rate_hz,
-                "must be below the Nyquist frequency of servo.rate_hz",
+                TELEOP_TREMOR_FILTER.key,
+                number(fc),
+                !(fc > 0.0 && (fc < 0.1 || fc >= 0.5 * s.rate_hz)),
+                format!(
+                    "0 (off) or 0.1 ≤ x < {} Hz (below the Nyquist frequency of servo.rate_hz)",
+                    number(0.5 * s.rate_hz)
+                ),
             );
-            p.finite_non_negative("teleop.fixture_stiffness_n_m", t.fixture_stiffness_n_m);
-            p.finite_non_negative("teleop.fixture_damping_n_s_m", t.fixture_damping_n_s_m);
+            p.num(&TELEOP_STIFFNESS, t.fixture_stiffness_n_m);
+            p.num(&TELEOP_DAMPING, t.fixture_damping_n_s_m);
             if let Some(f) = t.force_feedback_scale {
-                p.finite_non_negative("teleop.force_feedback_scale", f);
+                p.num(&TELEOP_FORCE_SCALE, f);
             }
         }
-        let mut out = p.0;
-        let sections = [
-            ("operator", self.operator.validate()),
-            ("hand", self.hand.validate()),
-            ("tracker", self.tracker.validate()),
-            ("respiration", self.respiration.validate()),
-        ];
-        for (section, result) in sections {
-            if let Err(e) = result {
-                out.push(param_problem(section, &e));
+        p.0.extend(self.operator.problems().0);
+        p.0.extend(self.hand.problems().0);
+        p.0.extend(self.tracker.problems().0);
+        p.0.extend(self.respiration.problems().0);
+        if teleop {
+            self.teleop_problems(&mut p);
+        }
+        p
+    }
+
+    /// Teleoperation: the operator's hand-space parameters and the controller crate's own
+    /// checks of the parameters the run gives it, each reported once, under the scenario key
+    /// the user sets (a problem already found for that key is not repeated).
+    fn teleop_problems(&self, p: &mut Problems) {
+        let t = self.teleop.clone().unwrap_or_default();
+        if !TELEOP_SCALE.contains(t.scale) {
+            return;
+        }
+        let reported = |p: &Problems, key: &str| p.0.iter().any(|q| q.key == key);
+        // The run scales the voluntary motion, the start offset and the dead zone by s.
+        let hand = hand_space(&self.operator, t.scale);
+        for q in hand.problems().0 {
+            let user = match q.key.as_str() {
+                "operator.speed_m_s" => Some(self.operator.speed_m_s),
+                "operator.visual_threshold_m" => Some(self.operator.visual_threshold_m),
+                k => (0..3)
+                    .find(|i| k == format!("operator.start_offset_m[{i}]"))
+                    .map(|i| self.operator.start_offset_m[i]),
+            };
+            if let Some(v) = user {
+                if !reported(p, &q.key) {
+                    let allowed = format!(
+                        "{} after × teleop.scale = {} (the hand moves scale × as far: {})",
+                        q.allowed,
+                        number(t.scale),
+                        q.value
+                    );
+                    p.push(Problem::new(q.key, number(v), allowed));
+                }
             }
         }
-        out
+        let cap = self.master.as_ref().map(|m| m.capstan).unwrap_or_default();
+        for q in controller_params(&t, &self.servo, &cap).problems() {
+            let key = match q.key.as_str() {
+                "rate_hz" | "velocity_filter_hz" => SERVO_RATE.key,
+                "scale" => TELEOP_SCALE.key,
+                "tremor_filter_hz" => TELEOP_TREMOR_FILTER.key,
+                "fixture_stiffness_n_m" => TELEOP_STIFFNESS.key,
+                "fixture_damping_n_s_m" => TELEOP_DAMPING.key,
+                "force_feedback_scale" => TELEOP_FORCE_SCALE.key,
+                _ => "master.capstan.max_motor_torque_nm",
+            };
+            let capstan = |k: &str| k.starts_with("master.capstan");
+            if !p
+                .0
+                .iter()
+                .any(|r| r.key == key || (capstan(key) && capstan(&r.key)))
+            {
+                p.push(Problem::new(
+                    key,
+                    q.value,
+                    format!("{} (teleoperation controller's {})", q.allowed, q.key),
+                ));
+            }
+        }
     }
 }
 
-/// A model parameter's error as a `section.field: reason` problem line.
-fn param_problem(section: &str, e: &crate::disturbance::ParamError) -> String {
-    format!("{section}.{}: {}", e.field, e.reason)
+/// The operator in hand space, as the teleoperated run builds it (`teleop::run_teleop`): the
+/// voluntary speed, the start offset and the visual dead zone scaled by the motion scaling s.
+pub fn hand_space(op: &OperatorParams, scale: f64) -> OperatorParams {
+    let mut o = op.clone();
+    o.speed_m_s *= scale;
+    o.start_offset_m = o.start_offset_m.map(|v| v * scale);
+    o.visual_threshold_m *= scale;
+    o
 }
 
-/// A model parameter's error in `[section]` of scenario `file`, as an input error naming the
-/// file and the key.
-pub fn param_error(file: &Path, section: &str, e: &crate::disturbance::ParamError) -> UserError {
-    UserError::input(format!("{}: {}", file.display(), param_problem(section, e)))
+/// The teleoperation controller's parameters as the teleoperated run builds them from the
+/// scenario (`teleop::run_teleop`).
+pub fn controller_params(
+    t: &TeleopSection,
+    servo: &ServoSection,
+    cap: &crate::world::capstan::CapstanParams,
+) -> controller::teleop::TeleopParams {
+    controller::teleop::TeleopParams {
+        rate_hz: servo.rate_hz,
+        scale: t.scale,
+        tremor_filter_hz: (t.tremor_filter_hz > 0.0).then_some(t.tremor_filter_hz),
+        fixture_stiffness_n_m: t.fixture_stiffness_n_m,
+        fixture_damping_n_s_m: t.fixture_damping_n_s_m,
+        force_feedback_scale: t.force_feedback_scale.unwrap_or(1.0 / t.scale),
+        torque_limits_nm: [cap.joint_torque_limit_nm(); 3],
+        ..controller::teleop::TeleopParams::default()
+    }
+}
+
+/// Model parameters rejected in scenario `file`, as an input error listing every problem (one
+/// line each, naming the file). `_section` is kept for the callers: the problems carry their
+/// full keys.
+pub fn param_error(file: &Path, _section: &str, e: &crate::disturbance::ParamError) -> UserError {
+    UserError::input(e.lines(&file.display().to_string()))
+}
+
+/// Why `path` cannot be read as an input file of at most `max_bytes`, if it cannot: missing, a
+/// directory, not a regular file (a FIFO would block, `/dev/zero` would never end), too large.
+/// The reason does not repeat the path.
+pub fn unreadable(path: &Path, max_bytes: u64) -> Option<String> {
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Some("does not exist".into()),
+        Err(e) => Some(format!("cannot be read ({e})")),
+        Ok(m) if m.is_dir() => Some("is a directory, not a file".into()),
+        Ok(m) if !m.is_file() => Some("is not a regular file".into()),
+        Ok(m) if m.len() > max_bytes => Some(format!(
+            "holds {} bytes, more than the {max_bytes} a file of its kind may hold",
+            m.len()
+        )),
+        Ok(_) => None,
+    }
 }
 
 /// Reads, parses and validates a scenario file. Every error names the file; validation errors
 /// are all reported together, one per line, each with its key.
 pub fn load(file: &Path) -> Result<LoadedScenario, UserError> {
+    if let Some(why) = unreadable(file, MAX_SCENARIO_BYTES) {
+        return Err(UserError::input(format!(
+            "{}: cannot read: the scenario file {why}",
+            file.display()
+        )));
+    }
     let text = std::fs::read_to_string(file)
         .map_err(|e| UserError::input(format!("{}: cannot read: {e}", file.display())))?;
     parse(file, text)
 }
 
+/// The stand-in of a required key in error, so that the rest of the file can still be checked:
+/// the kind `teleoperation` when the file has a `[master]` or `[teleop]` section (else
+/// `locked`), Q1 at the origin and Q2 10 mm along x, placeholder strings for the rest.
+fn placeholder(k: &Key, doc: &toml::Table) -> toml::Value {
+    use toml::Value;
+    match k.key {
+        "controller.kind" => {
+            let teleop = doc.contains_key("master") || doc.contains_key("teleop");
+            Value::String(if teleop { "teleoperation" } else { "locked" }.into())
+        }
+        "path.q2_mm" => Value::Array(vec![
+            Value::Float(10.0),
+            Value::Float(0.0),
+            Value::Float(0.0),
+        ]),
+        _ => match k.kind {
+            Kind::Number { .. } if k.len == 1 => Value::Float(0.0),
+            Kind::Number { .. } => Value::Array(vec![Value::Float(0.0); k.len]),
+            _ => Value::String("(invalid)".into()),
+        },
+    }
+}
+
 /// Parses and validates scenario `text` as if read from `file`.
 pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
-    let scenario: Scenario = toml::from_str(&text).map_err(|e| {
+    let name = file.display().to_string();
+    let doc: toml::Table = toml::from_str(&text).map_err(|e| {
         let key = e
             .span()
             .and_then(|span| key_at(&text, span.start))
             .map(|k| format!("{k}: "))
             .unwrap_or_default();
-        UserError::input(format!("{}: {key}{}", file.display(), e.to_string().trim()))
+        UserError::input(format!("{name}: {key}{}", e.to_string().trim()))
     })?;
-    let mut problems = scenario.problems();
+    let keys = crate::validate::all_keys();
+    let structure = check_structure(doc, &keys, &placeholder);
+    let scenario: Scenario = match toml::Value::Table(structure.table.clone()).try_into() {
+        Ok(s) => s,
+        Err(e) => {
+            // Not reached when the key table matches the structs (a test checks it): serde's
+            // own message, with the structural problems found.
+            let mut p = structure.problems.clone();
+            p.push(Problem::new(
+                "(file)",
+                "the scenario",
+                e.to_string().trim().to_string(),
+            ));
+            return Err(UserError::input(p.lines(&name)));
+        }
+    };
+    let mut problems = structure.problems.clone();
+    for q in scenario.problems().0 {
+        if !structure.touches_bad(&q.key) {
+            problems.push(q);
+        }
+    }
+    let ok = |key: &str| !structure.touches_bad(key);
     let dir = file.parent().unwrap_or(Path::new("."));
     let urdf_path = dir.join(&scenario.robot.urdf);
     let bone_mesh_path = dir.join(&scenario.bone.mesh);
-    for (key, p) in [("robot.urdf", &urdf_path), ("bone.mesh", &bone_mesh_path)] {
-        if !p.is_file() {
-            problems.push(format!("{key}: file {} does not exist", p.display()));
-        }
-    }
+    let shown = |p: &Path| format!("{:?}", p.display().to_string());
+    let file_problem =
+        |key: &str, written: &Path, allowed: String| Problem::new(key, shown(written), allowed);
     // The model files' content too, so that a broken URDF or mesh fails here, before any
     // run or calibration starts (the messages name the model file and where in it).
-    if urdf_path.is_file() {
-        if let Err(e) = check_urdf(&urdf_path) {
-            problems.push(format!("robot.urdf: {e}"));
+    if ok(ROBOT_URDF.key) {
+        let why = unreadable(&urdf_path, MAX_MODEL_BYTES)
+            .map(|why| format!("{} {why}", urdf_path.display()))
+            .or_else(|| check_urdf(&urdf_path).err());
+        if let Some(why) = why {
+            problems.push(file_problem(
+                ROBOT_URDF.key,
+                &scenario.robot.urdf,
+                format!("a handheld-robot URDF: {why}"),
+            ));
         }
     }
-    if bone_mesh_path.is_file() {
-        if let Err(e) = crate::mesh::read_stl(&bone_mesh_path) {
-            problems.push(format!("bone.mesh: {e}"));
+    let mut mesh_bounds = None;
+    if ok(BONE_MESH.key) {
+        let read = match unreadable(&bone_mesh_path, MAX_MODEL_BYTES) {
+            Some(why) => Err(format!("{} {why}", bone_mesh_path.display())),
+            None => crate::mesh::read_stl(&bone_mesh_path).map_err(|e| e.message),
+        };
+        match read {
+            Ok(mesh) => mesh_bounds = Some(mesh.bounds()),
+            Err(why) => problems.push(file_problem(
+                BONE_MESH.key,
+                &scenario.bone.mesh,
+                format!("a triangle mesh (STL): {why}"),
+            )),
         }
+    }
+    if let Some((lo, hi)) = mesh_bounds {
+        bone_problems(&scenario.bone, lo, hi, &bone_mesh_path, &mut problems);
     }
     let master_urdf_path = scenario.master.as_ref().map(|m| dir.join(&m.urdf));
-    if let Some(p) = &master_urdf_path {
-        if !p.is_file() {
-            problems.push(format!("master.urdf: file {} does not exist", p.display()));
-        } else if let Err(e) = crate::models::master_geometry_of(p) {
-            problems.push(format!("master.urdf: {e}"));
+    let mut master_geometry = None;
+    if let (Some(p), Some(m)) = (&master_urdf_path, &scenario.master) {
+        if ok(MASTER_URDF.key) {
+            let geometry = match unreadable(p, MAX_MODEL_BYTES) {
+                Some(why) => Err(format!("{} {why}", p.display())),
+                None => crate::models::master_geometry_of(p).map_err(|e| e.to_string()),
+            };
+            match geometry {
+                Ok(g) => master_geometry = Some(g),
+                Err(why) => problems.push(file_problem(
+                    MASTER_URDF.key,
+                    &m.urdf,
+                    format!("a master-arm URDF: {why}"),
+                )),
+            }
         }
     }
     let hand_replay = match &scenario.hand_replay {
-        Some(p) => match crate::disturbance::Replay::from_csv_file(dir.join(p)) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                problems.push(format!("hand_replay: {e}"));
-                None
+        Some(p) if ok(HAND_REPLAY.key) => {
+            match crate::disturbance::Replay::from_csv_file(dir.join(p)) {
+                Ok(r) => Some(r),
+                Err(e) => {
+                    problems.push(file_problem(
+                        HAND_REPLAY.key,
+                        p,
+                        format!(
+                            "a CSV `{}` of the hand: {e}",
+                            crate::disturbance::operator::REPLAY_HEADER
+                        ),
+                    ));
+                    None
+                }
             }
-        },
-        None => None,
+        }
+        _ => None,
     };
     if !problems.is_empty() {
-        let lines: Vec<String> = problems
-            .iter()
-            .map(|m| format!("{}: {m}", file.display()))
-            .collect();
-        return Err(UserError::input(lines.join("\n")));
+        return Err(UserError::input(problems.lines(&name)));
     }
-    Ok(LoadedScenario {
+    let loaded = LoadedScenario {
         file: file.to_path_buf(),
         text,
         scenario,
@@ -573,14 +1125,174 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
         master_urdf_path,
         hand_replay,
         bone_cache: std::sync::OnceLock::new(),
-    })
+    };
+    if let Some(g) = &master_geometry {
+        let sc = &loaded.scenario;
+        if let Some(q) = teleop_start_problem(&loaded, g, sc.seed, sc.repeats) {
+            return Err(UserError::input(Problems(vec![q]).lines(&name)));
+        }
+    }
+    Ok(loaded)
+}
+
+/// Largest model file (URDF, STL) read at load (bytes): the shipped block's STL is well below
+/// a megabyte; 256 MiB holds a finely meshed vertebra many times over.
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
+
+/// The `[bone]` keys against the block the mesh gives (its bounding box): the voxel count, the
+/// voxel against the block's size, the lamina against its depth.
+fn bone_problems(b: &BoneSection, lo: [f64; 3], hi: [f64; 3], mesh: &Path, out: &mut Problems) {
+    let config = crate::bone::BoneConfig {
+        size_m: [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
+        voxel_m: b.voxel_mm * 1e-3,
+        lamina_thickness_m: b.lamina_thickness_mm * 1e-3,
+        safety_margin_m: b.safety_margin_mm * 1e-3,
+    };
+    if let Err(e) = config.validate() {
+        let (key, value) = match e.field() {
+            Some("voxel_m") => (VOXEL.key, b.voxel_mm),
+            Some("lamina_thickness_m") => (LAMINA.key, b.lamina_thickness_mm),
+            Some("safety_margin_m") => (MARGIN.key, b.safety_margin_mm),
+            _ => (BONE_MESH.key, f64::NAN),
+        };
+        if !out.0.iter().any(|p| p.key == key) {
+            let value = if key == BONE_MESH.key {
+                format!("{:?}", mesh.display().to_string())
+            } else {
+                number(value)
+            };
+            out.push(Problem::new(
+                key,
+                value,
+                format!("valid for the block of {} ({e})", mesh.display()),
+            ));
+        }
+    }
+}
+
+/// Where the teleoperated run puts the operator's hand at the start, for each repetition of
+/// `repeats` from `seed`: the path's start in master space (through the mapping the run
+/// builds, `teleop::mapping_of`), plus the hand-space start offset and the tremor at t = 0.
+/// The first start outside the master's reach or outside Table 1's joint ranges is a problem
+/// of `master.reference_deg` (the run would stop there with the same complaint). The wrist is
+/// held at angles inside its ranges, so θ1…θ3 decide.
+pub fn teleop_start_problem(
+    s: &LoadedScenario,
+    geometry: &controller::master::MasterGeometry,
+    seed: u64,
+    repeats: u32,
+) -> Option<Problem> {
+    use controller::master as mk;
+    let sc = &s.scenario;
+    let m = sc.master.as_ref()?;
+    let t = sc.teleop.clone().unwrap_or_default();
+    let path = crate::sim::planned_path(s);
+    let mapping = crate::teleop::mapping_of(geometry, &m.reference_deg, &path, t.scale);
+    let task = crate::sim::task_frame(&path);
+    let hand_origin = mapping.to_master(&path.q1);
+    let hand_rot = mapping.rotation.inverse() * task.rotation;
+    let op = hand_space(&sc.operator, t.scale);
+    let value = format!("[{}]", m.reference_deg.map(number).join(", "));
+    for r in 0..repeats as u64 {
+        let rep_seed = seed.wrapping_add(r);
+        let start_task = crate::disturbance::Operator::start_target(
+            &op,
+            rep_seed.wrapping_mul(4).wrapping_add(1),
+        );
+        let start = hand_origin + hand_rot * start_task;
+        let why = match mk::ik_position(geometry, &start) {
+            Err(e) => Some(format!(
+                "where no configuration in Table 1's ranges reaches ({e})"
+            )),
+            Ok(th) => (0..3)
+                .find(|&i| !mk::JOINT_RANGES[i].contains(th[i]))
+                .map(|i| {
+                    format!(
+                        "outside Table 1's range of θ{} (θ1..θ3 = {:.1}°, {:.1}°, {:.1}°)",
+                        i + 1,
+                        th[0].to_degrees(),
+                        th[1].to_degrees(),
+                        th[2].to_degrees()
+                    )
+                }),
+        };
+        if let Some(why) = why {
+            return Some(Problem::new(
+                MASTER_REFERENCE.key,
+                value,
+                format!(
+                    "a configuration from which the path's start is reachable: with teleop.scale = {} and seed {rep_seed} the hand starts {why}",
+                    number(t.scale)
+                ),
+            ));
+        }
+    }
+    None
+}
+
+/// The `--seed` and `--repeats` of `surgbench run`, checked against scenario `s` as its own
+/// `seed` and `repeats` are: repeats within its range, seed + repeats − 1 without overflow,
+/// and (teleoperation) every repetition's start within the master's reach.
+pub fn check_overrides(
+    s: &LoadedScenario,
+    seed: Option<u64>,
+    repeats: Option<u32>,
+) -> Result<(), UserError> {
+    let mut p = Problems::new();
+    if let Some(r) = repeats {
+        let mut k = REPEATS;
+        k.key = "--repeats";
+        p.int(&k, r);
+    }
+    let seed_v = seed.unwrap_or(s.scenario.seed);
+    let repeats_v = repeats.unwrap_or(s.scenario.repeats);
+    let last = seed_v.checked_add((repeats_v as u64).saturating_sub(1));
+    p.check(
+        if seed.is_some() { "--seed" } else { "seed" },
+        seed_v,
+        last.is_some(),
+        format!(
+            "≤ 2⁶⁴ − 1 − (repeats − 1) = {} (repetition k runs seed + k)",
+            u64::MAX - (repeats_v as u64).saturating_sub(1)
+        ),
+    );
+    if p.is_empty() && (seed.is_some() || repeats.is_some()) {
+        if let Some(mpath) = &s.master_urdf_path {
+            if let Ok(g) = crate::models::master_geometry_of(mpath) {
+                if let Some(q) = teleop_start_problem(s, &g, seed_v, repeats_v) {
+                    p.push(q);
+                }
+            }
+        }
+    }
+    if p.is_empty() {
+        Ok(())
+    } else {
+        Err(UserError::input(p.lines(&s.file.display().to_string())))
+    }
 }
 
 /// Checks that `urdf` is a handheld-robot URDF the simulation can load: well-formed, its meshes
 /// present, its `surgbench:geometry` valid and a `surgbench:actuator` for the sliders.
 fn check_urdf(urdf: &Path) -> Result<(), String> {
-    let (_, ext) = crate::models::load_urdf(urdf).map_err(|e| e.to_string())?;
+    let (robot, ext) = crate::models::load_urdf(urdf).map_err(|e| e.to_string())?;
     crate::models::handheld_geometry_of(urdf).map_err(|e| e.to_string())?;
+    // The links and joints the simulation drives (`world::handheld`).
+    for link in [
+        "base", "platform", "burr", "slider_1", "slider_2", "slider_3",
+    ] {
+        if !robot.links.iter().any(|l| l.name == link) {
+            return Err(format!("{}: the URDF has no link '{link}'", urdf.display()));
+        }
+    }
+    for joint in ["slider_1_joint", "slider_2_joint", "slider_3_joint"] {
+        if !robot.joints.iter().any(|j| j.name == joint) {
+            return Err(format!(
+                "{}: the URDF has no joint '{joint}'",
+                urdf.display()
+            ));
+        }
+    }
     if ext.actuators.is_empty() {
         return Err(format!(
             "{}: the URDF has no surgbench:actuator for the sliders",

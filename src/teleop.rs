@@ -106,7 +106,7 @@ pub struct MasterFrame<'a> {
 
 /// The mapping's reference: the master configuration of `[master] reference_deg` maps to
 /// the middle of the path; master and slave axes are parallel (both z up).
-fn mapping_of(
+pub(crate) fn mapping_of(
     geom: &MasterGeometry,
     reference_deg: &[f64; 3],
     path: &PlannedPath,

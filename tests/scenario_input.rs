@@ -570,3 +570,462 @@ fn a_master_reference_outside_the_joint_ranges() {
     let err = rejects("master-reference", &text, &["master.reference_deg", "θ2"]);
     assert!(err.contains("-120"), "{err}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// The corpus: malformed inputs as a table. Every case must be rejected by `surgbench run`
+// (or `calibrate`) within a second, with exit code 2, nothing on stdout, no file written, the
+// scenario file named and every expected problem listed: one line per problem, each naming
+// the file, and no more lines than problems.
+
+/// Where the case's scenario comes from.
+enum Source {
+    /// This text, written as `bad.toml`.
+    Text(String),
+    /// No file at `bad.toml`.
+    Missing,
+    /// `bad.toml` is a directory.
+    Directory,
+    /// An existing path (e.g. `/dev/zero`), used as it is.
+    Path(PathBuf),
+    /// This text, written as `bad.toml` with no permission to read it (skipped as root, who
+    /// reads it anyway).
+    NoPermission(String),
+}
+
+/// An extra entry in the case's folder.
+enum Extra {
+    File(&'static str, Vec<u8>),
+    Dir(&'static str),
+}
+
+struct Case {
+    tag: &'static str,
+    source: Source,
+    extra: Vec<Extra>,
+    /// `run` (with `--repeats 1 --quiet` unless `args` holds its own) or `calibrate`.
+    command: &'static str,
+    args: Vec<String>,
+    /// Every key the message must name, one problem each.
+    keys: Vec<&'static str>,
+    /// Further text the message must hold.
+    also: Vec<String>,
+}
+
+impl Case {
+    fn text(tag: &'static str, text: String, keys: &[&'static str]) -> Case {
+        Case {
+            tag,
+            source: Source::Text(text),
+            extra: vec![],
+            command: "run",
+            args: vec![],
+            keys: keys.to_vec(),
+            also: vec![],
+        }
+    }
+    fn with(mut self, extra: Extra) -> Case {
+        self.extra.push(extra);
+        self
+    }
+    fn also(mut self, s: &str) -> Case {
+        self.also.push(s.to_string());
+        self
+    }
+    fn args(mut self, args: &[&str]) -> Case {
+        self.args = args.iter().map(|s| s.to_string()).collect();
+        self
+    }
+}
+
+/// The handheld URDF with one joint taken out, its meshes found through an absolute path.
+fn urdf_without_a_joint() -> Vec<u8> {
+    let text = std::fs::read_to_string(repo().join("models/handheld/handheld.urdf")).unwrap();
+    let start = text
+        .find("<joint name=\"slider_2_joint\"")
+        .expect("the joint");
+    let end = start + text[start..].find("</joint>").unwrap() + "</joint>".len();
+    let meshes = repo().join("models/handheld/meshes");
+    let out = format!("{}{}", &text[..start], &text[end..]).replace(
+        "filename=\"meshes/",
+        &format!("filename=\"{}/", meshes.display()),
+    );
+    assert!(!out.contains("<joint name=\"slider_2_joint\""));
+    out.into_bytes()
+}
+
+fn with_replay(text: &str) -> String {
+    top_level(text, "hand_replay = \"hand.csv\"")
+}
+
+fn corpus() -> Vec<Case> {
+    let base = base_scenario();
+    let teleop = teleop_scenario();
+    let csv = |rows: &str| format!("t_s,x_mm,y_mm,z_mm\n{rows}").into_bytes();
+    vec![
+        Case::text(
+            "huge-jitter",
+            in_section(&base, "tracker", "latency_jitter_s = 1e9"),
+            &["tracker.latency_jitter_s"],
+        )
+        .also("= 1e9: must be 0 ≤ x ≤ 0.1 s"),
+        Case::text(
+            "huge-duration",
+            set_line(&base, "duration_s", "duration_s = 1e12"),
+            &["duration_s"],
+        ),
+        Case::text(
+            "tiny-correction-interval",
+            in_section(&base, "operator", "correction_interval_s = 1e-9"),
+            &["operator.correction_interval_s"],
+        ),
+        Case::text(
+            "1e300-burr",
+            set_line(&base, "burr_diameter_mm", "burr_diameter_mm = 1e300"),
+            &["robot.burr_diameter_mm"],
+        )
+        .also("= 1e300"),
+        Case::text(
+            "negative-gain",
+            in_section(&base, "servo", "kp_per_s = -1"),
+            &["servo.kp_per_s"],
+        ),
+        Case::text(
+            "nan-physics-rate",
+            in_section(&base, "physics", "rate_hz = nan"),
+            &["physics.rate_hz"],
+        )
+        .also("= nan"),
+        Case::text(
+            "inf-voxel",
+            set_line(&base, "voxel_mm", "voxel_mm = inf"),
+            &["bone.voxel_mm"],
+        ),
+        Case::text(
+            "zero-breathing",
+            in_section(&base, "respiration", "rate_bpm = 0"),
+            &["respiration.rate_bpm"],
+        ),
+        Case::text(
+            "wrong-type",
+            set_line(&base, "repeats", "repeats = \"five\""),
+            &["repeats"],
+        )
+        .also("\"five\""),
+        Case::text(
+            "float-for-integer",
+            in_section(&base, "physics", "substeps = 1.5"),
+            &["physics.substeps"],
+        ),
+        Case::text(
+            "integer-out-of-range",
+            in_section(&base, "respiration", "waveform_exponent = -3"),
+            &["respiration.waveform_exponent"],
+        ),
+        Case::text(
+            "unknown-section",
+            format!("{base}\n[optimizer]\npopulation = 200\n"),
+            &["optimizer"],
+        ),
+        Case::text(
+            "section-as-a-value",
+            top_level(&base, "hand = 5"),
+            &["hand"],
+        ),
+        Case::text(
+            "unknown-key",
+            in_section(&base, "operator", "tremor_rms = 1e-4"),
+            &["operator.tremor_rms"],
+        )
+        .also("tremor_rms_m"),
+        Case {
+            tag: "missing-file",
+            source: Source::Missing,
+            keys: vec![],
+            ..Case::text("", String::new(), &[])
+        }
+        .also("does not exist"),
+        Case {
+            tag: "directory-as-scenario",
+            source: Source::Directory,
+            ..Case::text("", String::new(), &[])
+        }
+        .also("is a directory"),
+        Case {
+            tag: "device-as-scenario",
+            source: Source::Path(PathBuf::from("/dev/zero")),
+            ..Case::text("", String::new(), &[])
+        }
+        .also("not a regular file"),
+        Case {
+            tag: "unreadable-scenario",
+            source: Source::NoPermission(base.clone()),
+            ..Case::text("", String::new(), &[])
+        },
+        Case::text(
+            "directory-as-urdf",
+            set_line(&base, "urdf", "urdf = \"robot.urdf\""),
+            &["robot.urdf"],
+        )
+        .with(Extra::Dir("robot.urdf"))
+        .also("is a directory"),
+        Case::text(
+            "directory-as-mesh",
+            set_line(&base, "mesh", "mesh = \"block.stl\""),
+            &["bone.mesh"],
+        )
+        .with(Extra::Dir("block.stl"))
+        .also("is a directory"),
+        Case::text(
+            "device-as-mesh",
+            set_line(&base, "mesh", "mesh = \"/dev/zero\""),
+            &["bone.mesh"],
+        )
+        .also("not a regular file"),
+        Case::text(
+            "urdf-missing-a-joint",
+            set_line(&base, "urdf", "urdf = \"robot.urdf\""),
+            &["robot.urdf"],
+        )
+        .with(Extra::File("robot.urdf", urdf_without_a_joint()))
+        .also("slider_2"),
+        Case::text("replay-nan-row", with_replay(&base), &["hand_replay"])
+            .with(Extra::File("hand.csv", csv("0,0,0,0\n0.1,nan,0,0\n")))
+            .also("hand.csv:3"),
+        Case::text(
+            "replay-time-backwards",
+            with_replay(&base),
+            &["hand_replay"],
+        )
+        .with(Extra::File(
+            "hand.csv",
+            csv("0,0,0,0\n0.2,0,0,0\n0.1,0,0,0\n"),
+        ))
+        .also("hand.csv:4"),
+        Case::text("replay-three-columns", with_replay(&base), &["hand_replay"])
+            .with(Extra::File("hand.csv", csv("0,0,0,0\n0.1,0,0\n")))
+            .also("hand.csv:3"),
+        Case::text("replay-empty", with_replay(&base), &["hand_replay"])
+            .with(Extra::File("hand.csv", vec![]))
+            .also("hand.csv"),
+        Case::text("replay-far-away", with_replay(&base), &["hand_replay"])
+            .with(Extra::File("hand.csv", csv("0,0,0,0\n0.1,1e6,0,0\n")))
+            .also("hand.csv:3"),
+        Case::text(
+            "three-sections",
+            in_section(
+                &in_section(
+                    &set_line(&base, "duration_s", "duration_s = -1"),
+                    "tracker",
+                    "latency_jitter_s = 1e9",
+                ),
+                "operator",
+                "tremor_components = 100000",
+            ),
+            &[
+                "duration_s",
+                "tracker.latency_jitter_s",
+                "operator.tremor_components",
+            ],
+        ),
+        Case::text(
+            "unknown-wrong-type-and-range",
+            in_section(
+                &in_section(
+                    &set_line(&base, "repeats", "repeats = 2.5"),
+                    "controller",
+                    "gain = 1.0",
+                ),
+                "servo",
+                "rate_hz = 1e9",
+            ),
+            &["repeats", "controller.gain", "servo.rate_hz"],
+        ),
+        Case::text(
+            "array-elements",
+            set_line(&base, "drift_rms_m", "drift_rms_m = [0.001, -1.0, nan]"),
+            &["operator.drift_rms_m[1]", "operator.drift_rms_m[2]"],
+        ),
+        Case::text(
+            "missing-kind-and-bad-voxel",
+            set_line(
+                &base.replace("kind = \"virtual_fixture\"\n", ""),
+                "voxel_mm",
+                "voxel_mm = 0",
+            ),
+            &["controller.kind", "bone.voxel_mm"],
+        ),
+        Case::text(
+            "lamina-thicker-than-the-block",
+            set_line(&base, "lamina_thickness_mm", "lamina_thickness_mm = 18.0"),
+            &["bone.lamina_thickness_mm"],
+        ),
+        Case::text(
+            "huge-file",
+            top_level(&base, &format!("# {}", "x".repeat(2 << 20))),
+            &[],
+        )
+        .also("bytes"),
+        Case::text(
+            "teleop-three-problems",
+            in_section(
+                &set_line(
+                    &set_line(&teleop, "scale", "scale = 0.0"),
+                    "reference_deg",
+                    "reference_deg = [0.0, -150.0, 90.0]",
+                ),
+                "teleop",
+                "gain = 1.0",
+            ),
+            &["teleop.scale", "master.reference_deg[1]", "teleop.gain"],
+        ),
+        Case::text(
+            "teleop-capstan",
+            format!("{teleop}\n[master.capstan]\nreduction = -10.0\nrotor_inertia_kg_m2 = 1e-30\n"),
+            &[
+                "master.capstan.reduction",
+                "master.capstan.rotor_inertia_kg_m2",
+            ],
+        ),
+        Case::text(
+            "teleop-hand-too-fast",
+            in_section(&teleop, "operator", "speed_m_s = 0.03"),
+            &["operator.speed_m_s"],
+        )
+        .also("teleop.scale"),
+        Case::text(
+            "teleop-start-out-of-reach",
+            set_line(
+                &teleop,
+                "reference_deg",
+                "reference_deg = [0.0, -118.0, 134.0]",
+            ),
+            &["master.reference_deg"],
+        )
+        .also("reach"),
+        Case::text("teleop-with-replay", with_replay(&teleop), &["hand_replay"])
+            .with(Extra::File("hand.csv", csv("0,0,0,0\n"))),
+        Case::text("seed-overflow", base.clone(), &["--seed"]).args(&[
+            "--seed",
+            "18446744073709551615",
+            "--repeats",
+            "2",
+            "--quiet",
+        ]),
+        Case::text("too-many-repeats", base.clone(), &["--repeats"]).args(&[
+            "--repeats",
+            "1000000",
+            "--quiet",
+        ]),
+        Case {
+            command: "calibrate",
+            ..Case::text(
+                "calibrate-bad-file",
+                in_section(
+                    &set_line(
+                        &scenario_copy("paper_unassisted.toml"),
+                        "duration_s",
+                        "duration_s = 0",
+                    ),
+                    "tracker",
+                    "latency_s = -1",
+                ),
+                &["duration_s", "tracker.latency_s"],
+            )
+        }
+        .args(&["--rounds", "1", "--repeats", "1", "--quiet"]),
+    ]
+}
+
+#[test]
+fn the_corpus_of_malformed_inputs_is_rejected_fast_and_completely() {
+    let cases = corpus();
+    assert!(cases.len() >= 25, "{} cases", cases.len());
+    let root = unsafe { libc::geteuid() } == 0;
+    let mut slowest = (0.0, "");
+    let mut ran = 0;
+    for case in &cases {
+        let dir = TempDir::new();
+        for e in &case.extra {
+            match e {
+                Extra::File(name, bytes) => std::fs::write(dir.path().join(name), bytes).unwrap(),
+                Extra::Dir(name) => std::fs::create_dir_all(dir.path().join(name)).unwrap(),
+            }
+        }
+        let file = match &case.source {
+            Source::Path(p) => p.clone(),
+            _ => dir.path().join("bad.toml"),
+        };
+        match &case.source {
+            Source::Text(t) => std::fs::write(&file, t).unwrap(),
+            Source::Directory => std::fs::create_dir(&file).unwrap(),
+            Source::NoPermission(t) => {
+                if root {
+                    // root reads a file whatever its mode: the directory case above covers an
+                    // unreadable scenario.
+                    eprintln!("{}: skipped (running as root)", case.tag);
+                    continue;
+                }
+                std::fs::write(&file, t).unwrap();
+                use std::os::unix::fs::PermissionsExt;
+                std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o000)).unwrap();
+            }
+            Source::Missing | Source::Path(_) => {}
+        }
+        let before = dir.files();
+        let mut args: Vec<std::ffi::OsString> = vec![case.command.into(), file.clone().into()];
+        if case.args.is_empty() {
+            args.extend(["--repeats", "1", "--quiet"].map(Into::into));
+        } else {
+            args.extend(case.args.iter().map(Into::into));
+        }
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        let t = std::time::Instant::now();
+        let o = surgbench(&args, dir.path());
+        let elapsed = t.elapsed().as_secs_f64();
+        let tag = case.tag;
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{tag}: stderr:\n{err}");
+        assert!(elapsed < 1.0, "{tag}: took {elapsed:.3} s");
+        if elapsed > slowest.0 {
+            slowest = (elapsed, tag);
+        }
+        assert!(!err.contains("panicked"), "{tag}: a panic:\n{err}");
+        assert!(
+            o.stdout.is_empty(),
+            "{tag}: stdout not empty:\n{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        let name = file.to_str().unwrap();
+        assert!(
+            err.contains(name),
+            "{tag}: the error does not name {name}:\n{err}"
+        );
+        for k in &case.keys {
+            assert!(
+                err.contains(&format!("{k} = ")),
+                "{tag}: the error does not name `{k}`:\n{err}"
+            );
+        }
+        for s in &case.also {
+            assert!(err.contains(s.as_str()), "{tag}: `{s}` missing:\n{err}");
+        }
+        if !case.keys.is_empty() {
+            // One line per problem, each naming the file: every expected problem and no other.
+            let lines: Vec<&str> = err.lines().filter(|l| l.contains(name)).collect();
+            assert_eq!(lines.len(), case.keys.len(), "{tag}: {err}");
+            assert!(
+                lines.iter().all(|l| l.contains(": must be ")),
+                "{tag}: {err}"
+            );
+        }
+        if !matches!(case.source, Source::Path(_)) {
+            assert_eq!(dir.files(), before, "{tag}: a file was written");
+        }
+        ran += 1;
+    }
+    eprintln!(
+        "{ran} corpus cases rejected; slowest {:.3} s ({})",
+        slowest.0, slowest.1
+    );
+    assert!(ran >= 25);
+}

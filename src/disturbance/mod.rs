@@ -12,57 +12,10 @@ pub mod respiration;
 pub use operator::{HandImpedance, Operator, OperatorParams, Replay, ReplayError};
 pub use respiration::{Respiration, RespirationParams};
 
-use thiserror::Error;
-
-/// An invalid model parameter. `field` names it as in the parameter file (e.g.
-/// `drift_rms_m[1]`), `reason` says what is wrong with its value.
-#[derive(Clone, Debug, PartialEq, Eq, Error)]
-#[error("invalid parameter `{field}`: {reason}")]
-pub struct ParamError {
-    /// The parameter's name, with an index for array parameters.
-    pub field: String,
-    /// What is wrong with the value.
-    pub reason: String,
-}
-
-impl ParamError {
-    /// An error for `field` with the given reason.
-    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        ParamError {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-}
-
-/// Checks that `v` is finite.
-pub(crate) fn finite(field: &str, v: f64) -> Result<f64, ParamError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(ParamError::new(field, format!("must be finite, got {v}")))
-    }
-}
-
-/// Checks that `v` is finite and ≥ 0.
-pub(crate) fn non_negative(field: &str, v: f64) -> Result<f64, ParamError> {
-    finite(field, v)?;
-    if v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(ParamError::new(field, format!("must be ≥ 0, got {v}")))
-    }
-}
-
-/// Checks that `v` is finite and > 0.
-pub(crate) fn positive(field: &str, v: f64) -> Result<f64, ParamError> {
-    finite(field, v)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(ParamError::new(field, format!("must be > 0, got {v}")))
-    }
-}
+/// Invalid model parameters: every problem found, each naming its key as in a scenario file
+/// (`operator.drift_rms_m[1]`), the value and the range it must lie in. The models share the
+/// scenario's one vocabulary ([`crate::validate`]).
+pub type ParamError = crate::validate::Problems;
 
 /// A standard-normal sampler by the Box–Muller transform (rand_distr is not a dependency). It
 /// keeps the second variate of each pair, so draws come in a fixed, seed-determined sequence.
@@ -125,11 +78,20 @@ mod tests {
     }
 
     #[test]
-    fn param_error_names_the_field() {
-        let e = positive("rate_hz", -1.0).unwrap_err();
-        assert_eq!(e.field, "rate_hz");
-        assert!(e.to_string().contains("rate_hz"));
-        assert!(finite("x", f64::NAN).is_err());
-        assert!(non_negative("x", 0.0).is_ok());
+    fn param_error_lists_every_field() {
+        let p = OperatorParams {
+            drift_rms_m: [0.0, -1.0, 0.0],
+            correction_interval_s: 1e-9,
+            ..Default::default()
+        };
+        let e = p.validate().unwrap_err();
+        let keys: Vec<&str> = e.0.iter().map(|p| p.key.as_str()).collect();
+        assert_eq!(
+            keys,
+            ["operator.drift_rms_m[1]", "operator.correction_interval_s"]
+        );
+        assert!(e
+            .to_string()
+            .contains("operator.correction_interval_s = 1e-9: must be"));
     }
 }

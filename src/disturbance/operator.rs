@@ -25,7 +25,8 @@
 //! [`HandImpedance`] couples the target to the handle (SPEC.md §6 hand–arm impedance), and
 //! [`Replay`] replays a recorded hand trajectory from CSV instead of the model.
 
-use super::{finite, non_negative, positive, Gaussian, ParamError};
+use super::{Gaussian, ParamError};
+use crate::validate::{closed, number, Key, Problems};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -141,66 +142,187 @@ impl Default for OperatorParams {
     }
 }
 
+/// The `[operator]` keys of a scenario, with the range of each (see [`crate::validate`]).
+pub const KEYS: &[Key] = &[
+    SPEED,
+    START_OFFSET,
+    DRIFT_RMS,
+    DRIFT_ORDER,
+    DRIFT_CORNER,
+    VISUAL_DELAY,
+    VISUAL_THRESHOLD,
+    CORRECTION_INTERVAL,
+    CORRECTION_GAIN,
+    CORRECTION_DURATION,
+    TREMOR_COMPONENTS,
+    TREMOR_RMS,
+    TREMOR_BAND,
+    TREMOR_ENVELOPE,
+    TREMOR_ENVELOPE_DEPTH,
+];
+
+const SPEED: Key = Key::number(
+    "operator.speed_m_s",
+    "m/s",
+    "0.002",
+    closed(0.0),
+    closed(0.05),
+    "bone is ground at a few mm/s (SPEC §4: 2 mm/s); at 50 mm/s the 20 mm pass lasts 0.4 s",
+)
+.rule("with teleoperation, × teleop.scale (the hand's speed) ≤ 0.05 m/s too");
+const START_OFFSET: Key = Key::number(
+    "operator.start_offset_m",
+    "m",
+    "[0, 0, 0]",
+    closed(-0.02),
+    closed(0.02),
+    "an initial placement error beyond twice the 10 mm compensation workspace is no longer a placement error",
+)
+.array(3)
+.rule("with teleoperation, × teleop.scale within the range too");
+const DRIFT_RMS: Key = Key::number(
+    "operator.drift_rms_m",
+    "m",
+    "[0.0011, 0.0023, 0.0015]",
+    closed(0.0),
+    closed(0.01),
+    "the calibrated drift is about 2 mm (SPEC §6: mm scale); 10 mm of RMS drift leaves the compensation workspace",
+)
+.array(3);
+const DRIFT_ORDER: Key = Key::integer(
+    "operator.drift_order",
+    "",
+    "2",
+    1,
+    2,
+    "the two drift processes the model has (one or two Ornstein–Uhlenbeck stages)",
+);
+const DRIFT_CORNER: Key = Key::number(
+    "operator.drift_corner_hz",
+    "Hz",
+    "0.2",
+    closed(0.001),
+    closed(10.0),
+    "drift is sub-Hz (SPEC §6); below 1 mHz the correlation time exceeds any run (the noise increments vanish in floating point), above 10 Hz it is tremor",
+);
+const VISUAL_DELAY: Key = Key::number(
+    "operator.visual_delay_s",
+    "s",
+    "0.2",
+    closed(0.0),
+    closed(2.0),
+    "SPEC §6: 0.1–0.3 s; sizes the percept buffer (delay / 0.1 ms entries)",
+);
+const VISUAL_THRESHOLD: Key = Key::number(
+    "operator.visual_threshold_m",
+    "m",
+    "0.0003",
+    closed(0.0),
+    closed(0.01),
+    "a dead zone as wide as the compensation workspace would never correct",
+)
+.rule("with teleoperation, × teleop.scale ≤ 0.01 m too");
+const CORRECTION_INTERVAL: Key = Key::number(
+    "operator.correction_interval_s",
+    "s",
+    "0.5",
+    closed(0.01),
+    closed(10.0),
+    "corrections are intermittent and sub-Hz (SPEC §6); the model takes one decision per interval, so a tiny interval would spin through billions of decisions",
+);
+const CORRECTION_GAIN: Key = Key::number(
+    "operator.correction_gain",
+    "",
+    "0.78",
+    closed(0.0),
+    closed(1.0),
+    "the fraction of the seen error removed by a correction",
+);
+const CORRECTION_DURATION: Key = Key::number(
+    "operator.correction_duration_s",
+    "s",
+    "0.3",
+    closed(0.01),
+    closed(2.0),
+    "a sub-movement lasts 0.1–1 s; duration / interval sizes the table of overlapping sub-movements",
+);
+const TREMOR_COMPONENTS: Key = Key::integer(
+    "operator.tremor_components",
+    "",
+    "12",
+    0,
+    100,
+    "12 sinusoids per axis span the 6–12 Hz band; each costs two sin/cos per step",
+)
+.rule("≥ 1 when tremor_rms_m > 0");
+const TREMOR_RMS: Key = Key::number(
+    "operator.tremor_rms_m",
+    "m",
+    "0.0001",
+    closed(0.0),
+    closed(0.001),
+    "SPEC §6: 50–250 µm RMS for a held tool",
+);
+const TREMOR_BAND: Key = Key::number(
+    "operator.tremor_band_hz",
+    "Hz",
+    "[6, 12]",
+    closed(0.0),
+    closed(50.0),
+    "physiological tremor lies in 6–12 Hz (SPEC §6); 50 Hz keeps 20 physics steps per period at 1 kHz",
+)
+.array(2)
+.rule("[low, high] with low ≤ high and high > 0");
+const TREMOR_ENVELOPE: Key = Key::number(
+    "operator.tremor_envelope_hz",
+    "Hz",
+    "[0.5, 1]",
+    closed(0.0),
+    closed(10.0),
+    "the amplitudes vary slowly; an envelope faster than the tremor is no envelope",
+)
+.array(2)
+.rule("[low, high] with low ≤ high and high > 0");
+const TREMOR_ENVELOPE_DEPTH: Key = Key::number(
+    "operator.tremor_envelope_depth",
+    "",
+    "0.5",
+    closed(0.0),
+    closed(1.0),
+    "a modulation depth above 1 would flip the sign of the amplitude",
+);
+
 impl OperatorParams {
-    /// Checks every field; the error names the first bad one.
+    /// Every problem of the parameters, each with its `operator.` key (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.num(&SPEED, self.speed_m_s);
+        p.nums(&START_OFFSET, &self.start_offset_m);
+        p.nums(&DRIFT_RMS, &self.drift_rms_m);
+        p.int(&DRIFT_ORDER, self.drift_order);
+        p.num(&DRIFT_CORNER, self.drift_corner_hz);
+        p.num(&VISUAL_DELAY, self.visual_delay_s);
+        p.num(&VISUAL_THRESHOLD, self.visual_threshold_m);
+        p.num(&CORRECTION_INTERVAL, self.correction_interval_s);
+        p.num(&CORRECTION_GAIN, self.correction_gain);
+        p.num(&CORRECTION_DURATION, self.correction_duration_s);
+        p.int(&TREMOR_COMPONENTS, self.tremor_components as u64);
+        p.num(&TREMOR_RMS, self.tremor_rms_m);
+        p.check(
+            TREMOR_COMPONENTS.key,
+            self.tremor_components,
+            self.tremor_components >= 1 || !(self.tremor_rms_m > 0.0),
+            "≥ 1 when operator.tremor_rms_m > 0",
+        );
+        check_band(&mut p, &TREMOR_BAND, self.tremor_band_hz);
+        check_band(&mut p, &TREMOR_ENVELOPE, self.tremor_envelope_hz);
+        p.num(&TREMOR_ENVELOPE_DEPTH, self.tremor_envelope_depth);
+        p
+    }
+
+    /// `Ok` when [`OperatorParams::problems`] finds none; the error lists them all.
     pub fn validate(&self) -> Result<(), ParamError> {
-        finite("speed_m_s", self.speed_m_s)?;
-        for (i, v) in self.start_offset_m.iter().enumerate() {
-            finite(&format!("start_offset_m[{i}]"), *v)?;
-        }
-        for (i, v) in self.drift_rms_m.iter().enumerate() {
-            non_negative(&format!("drift_rms_m[{i}]"), *v)?;
-        }
-        if !(1..=2).contains(&self.drift_order) {
-            return Err(ParamError::new(
-                "drift_order",
-                format!("must be 1 or 2, got {}", self.drift_order),
-            ));
-        }
-        positive("drift_corner_hz", self.drift_corner_hz)?;
-        non_negative("visual_delay_s", self.visual_delay_s)?;
-        if self.visual_delay_s > 10.0 {
-            return Err(ParamError::new(
-                "visual_delay_s",
-                format!("must be ≤ 10 s, got {}", self.visual_delay_s),
-            ));
-        }
-        non_negative("visual_threshold_m", self.visual_threshold_m)?;
-        positive("correction_interval_s", self.correction_interval_s)?;
-        non_negative("correction_gain", self.correction_gain)?;
-        if self.correction_gain > 1.0 {
-            return Err(ParamError::new(
-                "correction_gain",
-                format!(
-                    "is the fraction of the error removed, must be in [0, 1], got {}",
-                    self.correction_gain
-                ),
-            ));
-        }
-        positive("correction_duration_s", self.correction_duration_s)?;
-        non_negative("tremor_rms_m", self.tremor_rms_m)?;
-        if self.tremor_components == 0 && self.tremor_rms_m > 0.0 {
-            return Err(ParamError::new(
-                "tremor_components",
-                "must be ≥ 1 when tremor_rms_m > 0",
-            ));
-        }
-        if self.tremor_components > 1000 {
-            return Err(ParamError::new(
-                "tremor_components",
-                format!("must be ≤ 1000, got {}", self.tremor_components),
-            ));
-        }
-        check_band("tremor_band_hz", self.tremor_band_hz)?;
-        check_band("tremor_envelope_hz", self.tremor_envelope_hz)?;
-        non_negative("tremor_envelope_depth", self.tremor_envelope_depth)?;
-        if self.tremor_envelope_depth > 1.0 {
-            return Err(ParamError::new(
-                "tremor_envelope_depth",
-                format!("must be in [0, 1], got {}", self.tremor_envelope_depth),
-            ));
-        }
-        Ok(())
+        self.problems().into_result()
     }
 
     /// The effective crossover frequency ω_c = −ln(1 − g)/T (rad/s) that the intermittent
@@ -210,16 +332,15 @@ impl OperatorParams {
     }
 }
 
-fn check_band(field: &str, band: [f64; 2]) -> Result<(), ParamError> {
-    non_negative(&format!("{field}[0]"), band[0])?;
-    positive(&format!("{field}[1]"), band[1])?;
-    if band[1] < band[0] {
-        return Err(ParamError::new(
-            field,
-            format!("needs low ≤ high, got [{}, {}]", band[0], band[1]),
-        ));
-    }
-    Ok(())
+/// A `[low, high]` band: each end in the key's range, low ≤ high, high > 0.
+fn check_band(p: &mut Problems, key: &Key, band: [f64; 2]) {
+    p.nums(key, &band);
+    p.check(
+        key.key,
+        format!("[{}, {}]", number(band[0]), number(band[1])),
+        !(band[1] < band[0]) && !(band[1] <= 0.0),
+        "[low, high] with low ≤ high and high > 0",
+    );
 }
 
 /// One tremor sinusoid A·(1 + m sin(ω_e t + φ_e))·sin(ω t + φ).
@@ -257,6 +378,64 @@ fn min_jerk(u: f64) -> (f64, f64) {
         u3 * (10.0 - 15.0 * u + 6.0 * u2),
         30.0 * u2 * (1.0 - 2.0 * u + u2),
     )
+}
+
+/// The tremor sinusoids of an operator, drawn from `rng` (the first draws of its seed).
+fn tremor_components(params: &OperatorParams, rng: &mut Pcg64Mcg) -> Vec<TremorComponent> {
+    // Tremor: per axis, `n` components with frequencies stratified in the band (one in each
+    // of n equal sub-bands, so no two nearly coincide and the band is covered evenly),
+    // uniform phases, envelope frequencies uniform in the envelope range.
+    let n = params.tremor_components;
+    let m = params.tremor_envelope_depth;
+    // Each component's mean square is A²(1 + m²/2)/2; n independent ones sum to the target.
+    let amp = if n == 0 {
+        0.0
+    } else {
+        params.tremor_rms_m * (2.0 / (n as f64 * (1.0 + 0.5 * m * m))).sqrt()
+    };
+    let [f_lo, f_hi] = params.tremor_band_hz;
+    let [e_lo, e_hi] = params.tremor_envelope_hz;
+    let width = (f_hi - f_lo) / n.max(1) as f64;
+    let mut tremor = Vec::with_capacity(3 * n);
+    for _axis in 0..3 {
+        for i in 0..n {
+            let f = f_lo + width * (i as f64 + rng.random::<f64>());
+            let phase = TAU * rng.random::<f64>();
+            let f_env = e_lo + (e_hi - e_lo) * rng.random::<f64>();
+            let env_phase = TAU * rng.random::<f64>();
+            tremor.push(TremorComponent {
+                amp,
+                omega: TAU * f,
+                phase,
+                env_omega: TAU * f_env,
+                env_phase,
+            });
+        }
+    }
+    tremor
+}
+
+/// The tremor of `components` (`n` per axis, modulation depth `m`) at `t`, and its velocity.
+fn tremor_sum(
+    components: &[TremorComponent],
+    n: usize,
+    m: f64,
+    t: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let mut pos = Vector3::zeros();
+    let mut vel = Vector3::zeros();
+    if n == 0 {
+        return (pos, vel);
+    }
+    for (i, c) in components.iter().enumerate() {
+        let axis = i / n;
+        let (se, ce) = (c.env_omega * t + c.env_phase).sin_cos();
+        let (s, co) = (c.omega * t + c.phase).sin_cos();
+        let env = 1.0 + m * se;
+        pos[axis] += c.amp * env * s;
+        vel[axis] += c.amp * (m * c.env_omega * ce * s + env * c.omega * co);
+    }
+    (pos, vel)
 }
 
 /// The simulated surgeon's hand (see the module documentation).
@@ -304,36 +483,7 @@ impl Operator {
     pub fn new(params: OperatorParams, seed: u64) -> Result<Operator, ParamError> {
         params.validate()?;
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        // Tremor: per axis, `n` components with frequencies stratified in the band (one in each
-        // of n equal sub-bands, so no two nearly coincide and the band is covered evenly),
-        // uniform phases, envelope frequencies uniform in the envelope range.
-        let n = params.tremor_components;
-        let m = params.tremor_envelope_depth;
-        // Each component's mean square is A²(1 + m²/2)/2; n independent ones sum to the target.
-        let amp = if n == 0 {
-            0.0
-        } else {
-            params.tremor_rms_m * (2.0 / (n as f64 * (1.0 + 0.5 * m * m))).sqrt()
-        };
-        let [f_lo, f_hi] = params.tremor_band_hz;
-        let [e_lo, e_hi] = params.tremor_envelope_hz;
-        let width = (f_hi - f_lo) / n.max(1) as f64;
-        let mut tremor = Vec::with_capacity(3 * n);
-        for _axis in 0..3 {
-            for i in 0..n {
-                let f = f_lo + width * (i as f64 + rng.random::<f64>());
-                let phase = TAU * rng.random::<f64>();
-                let f_env = e_lo + (e_hi - e_lo) * rng.random::<f64>();
-                let env_phase = TAU * rng.random::<f64>();
-                tremor.push(TremorComponent {
-                    amp,
-                    omega: TAU * f,
-                    phase,
-                    env_omega: TAU * f_env,
-                    env_phase,
-                });
-            }
-        }
+        let tremor = tremor_components(&params, &mut rng);
         let cap = (params.visual_delay_s / DELAY_BUFFER_RESOLUTION_S).ceil() as usize + 4;
         let empty = Percept {
             t: f64::NEG_INFINITY,
@@ -469,22 +619,34 @@ impl Operator {
     /// The tremor at any time `t` (m), a pure function of `t` and the seed, and its velocity
     /// (m/s).
     pub fn tremor_at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let n = self.params.tremor_components;
-        let m = self.params.tremor_envelope_depth;
-        let mut pos = Vector3::zeros();
-        let mut vel = Vector3::zeros();
-        if n == 0 {
-            return (pos, vel);
-        }
-        for (i, c) in self.tremor.iter().enumerate() {
-            let axis = i / n;
-            let (se, ce) = (c.env_omega * t + c.env_phase).sin_cos();
-            let (s, co) = (c.omega * t + c.phase).sin_cos();
-            let env = 1.0 + m * se;
-            pos[axis] += c.amp * env * s;
-            vel[axis] += c.amp * (m * c.env_omega * ce * s + env * c.omega * co);
-        }
-        (pos, vel)
+        tremor_sum(
+            &self.tremor,
+            self.params.tremor_components,
+            self.params.tremor_envelope_depth,
+            t,
+        )
+    }
+
+    /// The hand target the first step returns, `Operator::new(params, seed)?.step(0.0, 0.0,
+    /// None)` (the start offset plus the tremor at t = 0; drift, voluntary motion and
+    /// corrections are still 0), without allocating the operator's buffers: a check of where
+    /// the hand starts (the master arm's reach) over many seeds costs microseconds each.
+    /// `params` must be valid.
+    pub fn start_target(params: &OperatorParams, seed: u64) -> Vector3<f64> {
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let tremor = tremor_components(params, &mut rng);
+        let (tremor, _) = tremor_sum(
+            &tremor,
+            params.tremor_components,
+            params.tremor_envelope_depth,
+            0.0,
+        );
+        let voluntary = Vector3::new(params.speed_m_s * 0.0, 0.0, 0.0);
+        Vector3::from(params.start_offset_m)
+            + voluntary
+            + Vector3::zeros()
+            + tremor
+            + Vector3::zeros()
     }
 
     /// The drift's velocity (exact for order 2, the conditional mean for order 1).
@@ -662,14 +824,61 @@ impl Default for HandImpedance {
     }
 }
 
+/// The `[hand]` keys of a scenario, with the range of each.
+pub const HAND_KEYS: &[Key] = &[
+    HAND_MASS,
+    HAND_DAMPING,
+    HAND_STIFFNESS,
+    HAND_LOAD_ADAPTATION,
+];
+
+const HAND_MASS: Key = Key::number(
+    "hand.mass_kg",
+    "kg",
+    "0.5",
+    closed(0.0),
+    closed(5.0),
+    "SPEC §6: 0.1–1 kg of hand moves with the handle",
+);
+const HAND_DAMPING: Key = Key::number(
+    "hand.damping_n_s_m",
+    "N·s/m",
+    "6",
+    closed(0.0),
+    closed(100.0),
+    "SPEC §6: 2–10 N·s/m; the hand's force is applied explicitly once per step, so a much stiffer damper would make it unstable",
+);
+const HAND_STIFFNESS: Key = Key::number(
+    "hand.stiffness_n_m",
+    "N/m",
+    "500",
+    closed(0.0),
+    closed(10000.0),
+    "SPEC §6: 100–1000 N/m, rising with grip force; 10× the upper figure still leaves the explicit spring stable at 1 kHz",
+);
+const HAND_LOAD_ADAPTATION: Key = Key::number(
+    "hand.load_adaptation_time_s",
+    "s",
+    "0.5",
+    closed(0.0),
+    closed(60.0),
+    "adaptation to a load builds over a few corrections; a minute is longer than any pass (0 turns it off)",
+);
+
 impl HandImpedance {
-    /// Checks every field; the error names the first bad one.
+    /// Every problem of the parameters, each with its `hand.` key (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.num(&HAND_MASS, self.mass_kg);
+        p.num(&HAND_DAMPING, self.damping_n_s_m);
+        p.num(&HAND_STIFFNESS, self.stiffness_n_m);
+        p.num(&HAND_LOAD_ADAPTATION, self.load_adaptation_time_s);
+        p
+    }
+
+    /// `Ok` when [`HandImpedance::problems`] finds none; the error lists them all.
     pub fn validate(&self) -> Result<(), ParamError> {
-        non_negative("mass_kg", self.mass_kg)?;
-        non_negative("damping_n_s_m", self.damping_n_s_m)?;
-        non_negative("stiffness_n_m", self.stiffness_n_m)?;
-        non_negative("load_adaptation_time_s", self.load_adaptation_time_s)?;
-        Ok(())
+        self.problems().into_result()
     }
 
     /// The force the hand exerts on the handle (N): F = K (target − pos) + B (target_vel − vel).
@@ -711,6 +920,14 @@ pub enum ReplayError {
         #[source]
         source: std::io::Error,
     },
+    /// The path is not a readable regular file of at most [`MAX_REPLAY_BYTES`].
+    #[error("{file} {reason}")]
+    File {
+        /// The file.
+        file: String,
+        /// Why it cannot be read.
+        reason: String,
+    },
     /// A content error at a line.
     #[error("{file}:{line}: {reason}")]
     Parse {
@@ -733,13 +950,27 @@ pub struct Replay {
 /// The header a replay CSV must start with.
 pub const REPLAY_HEADER: &str = "t_s,x_mm,y_mm,z_mm";
 
+/// Largest replay CSV read (bytes): 600 s at 1 kHz is 600 000 rows, about 25 MB.
+pub const MAX_REPLAY_BYTES: u64 = 64 << 20;
+
+/// Largest |coordinate| of a replayed hand position (mm, task frame): the path's bound (a
+/// vertebra-sized block lies within 100 mm); farther, the handle would fly off the bench.
+pub const MAX_REPLAY_MM: f64 = 100.0;
+
+/// Largest replayed time (s): an hour, longer than any run.
+pub const MAX_REPLAY_T_S: f64 = 3600.0;
+
 impl Replay {
     /// Loads a CSV file with the header `t_s,x_mm,y_mm,z_mm` (task frame, millimetres; blank
     /// lines and lines starting with `#` are skipped; at least one data row; times strictly
-    /// increasing; all values finite).
+    /// increasing within 0…[`MAX_REPLAY_T_S`]; coordinates within ±[`MAX_REPLAY_MM`]; a regular
+    /// file of at most [`MAX_REPLAY_BYTES`]).
     pub fn from_csv_file(path: impl AsRef<Path>) -> Result<Replay, ReplayError> {
         let path = path.as_ref();
         let file = path.display().to_string();
+        if let Some(reason) = crate::scenario::unreadable(path, MAX_REPLAY_BYTES) {
+            return Err(ReplayError::File { file, reason });
+        }
         let text = std::fs::read_to_string(path).map_err(|source| ReplayError::Io {
             file: file.clone(),
             source,
@@ -788,6 +1019,17 @@ impl Replay {
                     .map_err(|_| err(line_no, format!("{name}: `{f}` is not a number")))?;
                 if !x.is_finite() {
                     return Err(err(line_no, format!("{name}: {f} is not finite")));
+                }
+                let (lo, hi) = if k == 0 {
+                    (0.0, MAX_REPLAY_T_S)
+                } else {
+                    (-MAX_REPLAY_MM, MAX_REPLAY_MM)
+                };
+                if !(lo..=hi).contains(&x) {
+                    return Err(err(
+                        line_no,
+                        format!("{name} = {f}: must be {lo} ≤ x ≤ {hi}"),
+                    ));
                 }
                 v[k] = x;
             }

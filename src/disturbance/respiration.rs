@@ -20,7 +20,8 @@
 //! The random values are a stateless hash of (seed, k), so `displacement(t)` is a pure function
 //! of t: no table, no allocation, any t.
 
-use super::{finite, non_negative, positive, splitmix64, unit_f64, ParamError};
+use super::{splitmix64, unit_f64, ParamError};
+use crate::validate::{closed, number, Key, Problems};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
@@ -61,35 +62,91 @@ impl Default for RespirationParams {
     }
 }
 
+/// The `[respiration]` keys of a scenario, with the range of each.
+pub const KEYS: &[Key] = &[
+    AMPLITUDE,
+    RATE,
+    DIRECTION,
+    EXPONENT,
+    PERIOD_CV,
+    AMPLITUDE_CV,
+];
+
+const AMPLITUDE: Key = Key::number(
+    "respiration.amplitude_m",
+    "m",
+    "0",
+    closed(0.0),
+    closed(0.01),
+    "SPEC §6: 1.96 ± 1.32 mm, SPEC §1: up to about 3 mm; 10 mm is past any ventilated prone patient",
+)
+.rule("0 with teleoperation");
+const RATE: Key = Key::number(
+    "respiration.rate_bpm",
+    "1/min",
+    "15",
+    closed(1.0),
+    closed(60.0),
+    "SPEC §6: 10–20 breaths/min under ventilation; 60 is a newborn's rate",
+);
+const DIRECTION: Key = Key::number(
+    "respiration.direction",
+    "",
+    "[0.1, 0.2, 1]",
+    closed(-1000.0),
+    closed(1000.0),
+    "normalised at construction; the bound keeps its norm finite",
+)
+.array(3)
+.rule("not the zero vector (norm ≥ 1e-6)");
+const EXPONENT: Key = Key::integer(
+    "respiration.waveform_exponent",
+    "",
+    "2",
+    1,
+    50,
+    "Lujan's n in cos^2n (typically 1–3); cos^100 is already a spike",
+);
+const PERIOD_CV: Key = Key::number(
+    "respiration.period_cv",
+    "",
+    "0.05",
+    closed(0.0),
+    closed(0.2),
+    "cycle boundaries are jittered by at most ±0.3 periods, so they stay ordered up to 20 % variation",
+);
+const AMPLITUDE_CV: Key = Key::number(
+    "respiration.amplitude_cv",
+    "",
+    "0.1",
+    closed(0.0),
+    closed(0.5),
+    "the brief's 5–10 %; at 50 % a cycle already reaches 3 × the amplitude now and then",
+);
+
 impl RespirationParams {
-    /// Checks every field; the error names the first bad one.
+    /// Every problem of the parameters, each with its `respiration.` key (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.num(&AMPLITUDE, self.amplitude_m);
+        p.num(&RATE, self.rate_bpm);
+        p.nums(&DIRECTION, &self.direction);
+        let norm = Vector3::from(self.direction).norm();
+        p.check(
+            DIRECTION.key,
+            format!("[{}]", self.direction.map(number).join(", ")),
+            !(norm < 1e-6),
+            "a direction: not the zero vector (norm ≥ 1e-6)",
+        );
+        p.int(&EXPONENT, self.waveform_exponent);
+        p.num(&PERIOD_CV, self.period_cv);
+        p.num(&AMPLITUDE_CV, self.amplitude_cv);
+        p
+    }
+
+    /// `Ok` when [`RespirationParams::problems`] finds none; the error lists them all.
     pub fn validate(&self) -> Result<(), ParamError> {
-        non_negative("amplitude_m", self.amplitude_m)?;
-        positive("rate_bpm", self.rate_bpm)?;
-        for (i, v) in self.direction.iter().enumerate() {
-            finite(&format!("direction[{i}]"), *v)?;
-        }
-        if Vector3::from(self.direction).norm() < 1e-12 {
-            return Err(ParamError::new("direction", "must not be the zero vector"));
-        }
-        if !(1..=50).contains(&self.waveform_exponent) {
-            return Err(ParamError::new(
-                "waveform_exponent",
-                format!("must be in 1..=50, got {}", self.waveform_exponent),
-            ));
-        }
-        non_negative("period_cv", self.period_cv)?;
-        if self.period_cv > 0.2 {
-            return Err(ParamError::new(
-                "period_cv",
-                format!(
-                    "must be ≤ 0.2 (cycle boundaries must stay ordered), got {}",
-                    self.period_cv
-                ),
-            ));
-        }
-        non_negative("amplitude_cv", self.amplitude_cv)?;
-        Ok(())
+        self.problems().into_result()
     }
 }
 
@@ -323,7 +380,8 @@ mod tests {
             ),
         ];
         for (p, field) in bad {
-            assert_eq!(Respiration::new(p, 0).unwrap_err().field, field);
+            let e = Respiration::new(p, 0).unwrap_err();
+            assert_eq!(e.0[0].key, format!("respiration.{field}"), "{e}");
         }
     }
 }

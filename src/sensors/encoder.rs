@@ -2,7 +2,8 @@
 //! gearbox and the ball screw (SPEC.md §2: "servo motor + planetary gearbox + ball screw";
 //! §2 prototype: "incremental encoder").
 
-use crate::disturbance::{positive, ParamError};
+use crate::disturbance::ParamError;
+use crate::validate::{closed, open, Problems};
 use serde::{Deserialize, Serialize};
 
 /// Quantisation of a slider position by a motor encoder. The slider moves `lead_m` per screw
@@ -36,14 +37,23 @@ impl Default for Encoder {
 }
 
 impl Encoder {
-    /// Checks every field; the error names the first bad one.
+    /// Every problem of the parameters (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.check(
+            "counts_per_rev",
+            self.counts_per_rev,
+            self.counts_per_rev > 0,
+            "an integer ≥ 1",
+        );
+        p.range("gear_ratio", self.gear_ratio, open(0.0), closed(1e6), "");
+        p.range("lead_m", self.lead_m, open(0.0), closed(1.0), "m");
+        p
+    }
+
+    /// `Ok` when [`Encoder::problems`] finds none; the error lists them all.
     pub fn validate(&self) -> Result<(), ParamError> {
-        if self.counts_per_rev == 0 {
-            return Err(ParamError::new("counts_per_rev", "must be > 0"));
-        }
-        positive("gear_ratio", self.gear_ratio)?;
-        positive("lead_m", self.lead_m)?;
-        Ok(())
+        self.problems().into_result()
     }
 
     /// Slider travel per count (m).
@@ -100,17 +110,17 @@ mod tests {
             gear_ratio: 0.0,
             ..Default::default()
         };
-        assert_eq!(bad.validate().unwrap_err().field, "gear_ratio");
+        assert_eq!(bad.validate().unwrap_err().0[0].key, "gear_ratio");
         let bad = Encoder {
             counts_per_rev: 0,
             ..Default::default()
         };
-        assert_eq!(bad.validate().unwrap_err().field, "counts_per_rev");
+        assert_eq!(bad.validate().unwrap_err().0[0].key, "counts_per_rev");
         let bad = Encoder {
             lead_m: f64::NAN,
             ..Default::default()
         };
-        assert_eq!(bad.validate().unwrap_err().field, "lead_m");
+        assert_eq!(bad.validate().unwrap_err().0[0].key, "lead_m");
         assert!(Encoder::default().validate().is_ok());
     }
 }

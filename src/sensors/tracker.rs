@@ -19,7 +19,8 @@
 //! too), so the noise sequence does not depend on the occlusions, and a seed reproduces the whole
 //! sample sequence.
 
-use crate::disturbance::{non_negative, positive, Gaussian, ParamError};
+use crate::disturbance::{Gaussian, ParamError};
+use crate::validate::{closed, number, Key, Problems};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -84,67 +85,133 @@ impl Default for TrackerParams {
     }
 }
 
+/// The `[tracker]` keys of a scenario, with the range of each.
+pub const KEYS: &[Key] = &[
+    RATE,
+    LATENCY,
+    JITTER,
+    NOISE,
+    DYNAMIC_NOISE,
+    DYNAMIC_SPEED,
+    DROPOUT,
+    BURST,
+    ROTATION_NOISE,
+];
+
+const RATE: Key = Key::number(
+    "tracker.rate_hz",
+    "Hz",
+    "20",
+    closed(1.0),
+    closed(10_000.0),
+    "optical trackers deliver 20–400 Hz (SPEC §3: 20 Hz); the delivery queue holds (latency + 6 jitter) × rate frames",
+);
+const LATENCY: Key = Key::number(
+    "tracker.latency_s",
+    "s",
+    "0.0142",
+    closed(0.0),
+    closed(1.0),
+    "SPEC §6: 14.2 ms; a navigation system a second late is broken; sizes the delivery queue",
+);
+const JITTER: Key = Key::number(
+    "tracker.latency_jitter_s",
+    "s",
+    "0.0018",
+    closed(0.0),
+    closed(0.1),
+    "SPEC §6: ± 1.8 ms; sizes the delivery queue (6 sd of it), which 1e9 s would make 17 TB",
+);
+const NOISE: Key = Key::number(
+    "tracker.noise_sd_m",
+    "m",
+    "2.598e-5",
+    closed(0.0),
+    closed(0.001),
+    "SPEC §6: 0.045 mm RMSE; a tracker with 1 mm of static noise cannot guide a 1 mm margin",
+);
+const DYNAMIC_NOISE: Key = Key::number(
+    "tracker.dynamic_noise_sd_m",
+    "m",
+    "6.672e-5",
+    closed(0.0),
+    closed(0.002),
+    "SPEC §6: 0.09 mm IQR below 20 cm/s; includes the static noise",
+)
+.rule("≥ tracker.noise_sd_m");
+const DYNAMIC_SPEED: Key = Key::number(
+    "tracker.dynamic_reference_speed_m_s",
+    "m/s",
+    "0.2",
+    closed(0.01),
+    closed(10.0),
+    "SPEC §6 quotes the dynamic figure up to 20 cm/s; the speed term is divided by it",
+);
+const DROPOUT: Key = Key::number(
+    "tracker.dropout_probability",
+    "",
+    "0.01",
+    closed(0.0),
+    closed(0.5),
+    "a model choice (1 %); a tracker that loses half its frames is not navigating",
+)
+.rule("≤ b / (1 + b) with b = tracker.dropout_burst_mean");
+const BURST: Key = Key::number(
+    "tracker.dropout_burst_mean",
+    "frames",
+    "3",
+    closed(1.0),
+    closed(1000.0),
+    "a burst is at least one frame; 1000 frames is 50 s at 20 Hz, longer than a pass",
+);
+const ROTATION_NOISE: Key = Key::number(
+    "tracker.rotation_noise_sd_rad",
+    "rad",
+    "0.0002",
+    closed(0.0),
+    closed(0.01),
+    "a few 1e-4 rad; 0.01 rad already moves the burr by 1.8 mm at the marker's lever arm",
+);
+
 impl TrackerParams {
-    /// Checks every field; the error names the first bad one.
+    /// Every problem of the parameters, each with its `tracker.` key (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.num(&RATE, self.rate_hz);
+        p.num(&LATENCY, self.latency_s);
+        p.num(&JITTER, self.latency_jitter_s);
+        p.num(&NOISE, self.noise_sd_m);
+        p.num(&DYNAMIC_NOISE, self.dynamic_noise_sd_m);
+        p.check(
+            DYNAMIC_NOISE.key,
+            number(self.dynamic_noise_sd_m),
+            !(self.dynamic_noise_sd_m < self.noise_sd_m),
+            format!(
+                "≥ tracker.noise_sd_m = {} (it includes the static noise)",
+                number(self.noise_sd_m)
+            ),
+        );
+        p.num(&DYNAMIC_SPEED, self.dynamic_reference_speed_m_s);
+        p.num(&DROPOUT, self.dropout_probability);
+        p.num(&BURST, self.dropout_burst_mean);
+        let b = self.dropout_burst_mean;
+        p.check(
+            DROPOUT.key,
+            number(self.dropout_probability),
+            !(self.enter_probability() > 1.0),
+            format!(
+                "≤ b / (1 + b) = {} with b = tracker.dropout_burst_mean = {} (bursts of b frames cannot occupy more)",
+                number(b / (1.0 + b)),
+                number(b)
+            ),
+        );
+        p.num(&ROTATION_NOISE, self.rotation_noise_sd_rad);
+        p
+    }
+
+    /// `Ok` when [`TrackerParams::problems`] finds none; the error lists them all.
     pub fn validate(&self) -> Result<(), ParamError> {
-        positive("rate_hz", self.rate_hz)?;
-        if self.rate_hz > 1e5 {
-            return Err(ParamError::new(
-                "rate_hz",
-                format!("must be ≤ 100 kHz, got {}", self.rate_hz),
-            ));
-        }
-        non_negative("latency_s", self.latency_s)?;
-        if self.latency_s > 10.0 {
-            return Err(ParamError::new(
-                "latency_s",
-                format!("must be ≤ 10 s, got {}", self.latency_s),
-            ));
-        }
-        non_negative("latency_jitter_s", self.latency_jitter_s)?;
-        non_negative("noise_sd_m", self.noise_sd_m)?;
-        non_negative("dynamic_noise_sd_m", self.dynamic_noise_sd_m)?;
-        if self.dynamic_noise_sd_m < self.noise_sd_m {
-            return Err(ParamError::new(
-                "dynamic_noise_sd_m",
-                format!(
-                    "includes the static noise, must be ≥ noise_sd_m = {}, got {}",
-                    self.noise_sd_m, self.dynamic_noise_sd_m
-                ),
-            ));
-        }
-        positive(
-            "dynamic_reference_speed_m_s",
-            self.dynamic_reference_speed_m_s,
-        )?;
-        non_negative("dropout_probability", self.dropout_probability)?;
-        if self.dropout_probability >= 1.0 {
-            return Err(ParamError::new(
-                "dropout_probability",
-                format!("must be < 1, got {}", self.dropout_probability),
-            ));
-        }
-        non_negative("dropout_burst_mean", self.dropout_burst_mean)?;
-        if self.dropout_burst_mean < 1.0 {
-            return Err(ParamError::new(
-                "dropout_burst_mean",
-                format!(
-                    "is a number of frames, must be ≥ 1, got {}",
-                    self.dropout_burst_mean
-                ),
-            ));
-        }
-        if self.enter_probability() > 1.0 {
-            return Err(ParamError::new(
-                "dropout_probability",
-                format!(
-                    "{} cannot be reached with bursts of mean {} frames (at most b/(1+b))",
-                    self.dropout_probability, self.dropout_burst_mean
-                ),
-            ));
-        }
-        non_negative("rotation_noise_sd_rad", self.rotation_noise_sd_rad)?;
-        Ok(())
+        self.problems().into_result()
     }
 
     /// Per-frame probability that a visible marker becomes occluded: with stay probability

@@ -18,6 +18,7 @@
 //! Friction is Coulomb (Karnopp's stick–slip model: the rotor sticks while the net driving
 //! torque stays below the friction level) plus viscous.
 
+use crate::validate::{closed, open, Key, Problems};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of one capstan drive. Defaults describe a maxon RE 40 (150 W) driving the joint
@@ -64,40 +65,86 @@ impl Default for CapstanParams {
     }
 }
 
+/// The `[master.capstan]` keys of a scenario, with the range of each.
+pub const KEYS: &[Key] = &[
+    REDUCTION,
+    MAX_TORQUE,
+    ROTOR_INERTIA,
+    CABLE_STIFFNESS,
+    COULOMB,
+    VISCOUS,
+    ENCODER_COUNTS,
+];
+
+const REDUCTION: Key = Key::number(
+    "master.capstan.reduction",
+    "",
+    "10",
+    closed(1.0),
+    closed(50.0),
+    "single-stage capstans are 5:1 to 10:1; the rotor's cable mode (sub-stepped here) rises with the reduction",
+);
+const MAX_TORQUE: Key = Key::number(
+    "master.capstan.max_motor_torque_nm",
+    "N·m",
+    "0.177",
+    open(0.0),
+    closed(10.0),
+    "maxon RE 40: 0.177 N·m continuous; 10 N·m is a motor the size of the arm",
+);
+const ROTOR_INERTIA: Key = Key::number(
+    "master.capstan.rotor_inertia_kg_m2",
+    "kg·m²",
+    "1.34e-5",
+    closed(1e-8),
+    closed(0.01),
+    "RE 40: 1.34e-5 kg·m²; the sub-steps that resolve the cable mode grow as 1/√inertia (1e-8 with the default cable needs 265 per 1 ms step)",
+);
+const CABLE_STIFFNESS: Key = Key::number(
+    "master.capstan.cable_stiffness_nm_per_rad",
+    "N·m/rad",
+    "2800",
+    open(0.0),
+    closed(1e6),
+    "two 0.6 mm steel ropes give 2.8e3 N·m/rad; the sub-steps grow as √stiffness",
+);
+const COULOMB: Key = Key::number(
+    "master.capstan.coulomb_friction_nm",
+    "N·m",
+    "0.02",
+    closed(0.0),
+    closed(10.0),
+    "about 2 mN·m at the motor times the reduction; more than the motor's torque would lock the joint",
+);
+const VISCOUS: Key = Key::number(
+    "master.capstan.viscous_friction_nm_s",
+    "N·m·s/rad",
+    "0.001",
+    closed(0.0),
+    closed(10.0),
+    "a model choice (1e-3); integrated explicitly in the rotor sub-steps",
+);
+const ENCODER_COUNTS: Key = Key::integer(
+    "master.capstan.encoder_counts_per_rev",
+    "",
+    "16384",
+    1,
+    1 << 24,
+    "a 4096-line encoder read ×4; 24 bits is the finest motor encoder sold",
+);
+
 impl CapstanParams {
-    /// Every problem as `field: reason`.
-    pub fn problems(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        let positive = [
-            ("reduction", self.reduction),
-            ("max_motor_torque_nm", self.max_motor_torque_nm),
-            ("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2),
-            (
-                "cable_stiffness_nm_per_rad",
-                self.cable_stiffness_nm_per_rad,
-            ),
-        ];
-        for (k, v) in positive {
-            if !v.is_finite() {
-                out.push(format!("{k}: must be a finite number (got {v})"));
-            } else if v <= 0.0 {
-                out.push(format!("{k}: must be positive (got {v})"));
-            }
-        }
-        for (k, v) in [
-            ("coulomb_friction_nm", self.coulomb_friction_nm),
-            ("viscous_friction_nm_s", self.viscous_friction_nm_s),
-        ] {
-            if !v.is_finite() {
-                out.push(format!("{k}: must be a finite number (got {v})"));
-            } else if v < 0.0 {
-                out.push(format!("{k}: must not be negative (got {v})"));
-            }
-        }
-        if self.encoder_counts_per_rev == 0 {
-            out.push("encoder_counts_per_rev: must be positive".into());
-        }
-        out
+    /// Every problem of the parameters, each with its `master.capstan.` key (empty when valid).
+    pub fn problems(&self) -> Problems {
+        let mut p = Problems::new();
+        p.num(&REDUCTION, self.reduction);
+        p.num(&MAX_TORQUE, self.max_motor_torque_nm);
+        p.num(&ROTOR_INERTIA, self.rotor_inertia_kg_m2);
+        p.num(&CABLE_STIFFNESS, self.cable_stiffness_nm_per_rad);
+        p.num(&COULOMB, self.coulomb_friction_nm);
+        p.num(&VISCOUS, self.viscous_friction_nm_s);
+        p.int(&ENCODER_COUNTS, self.encoder_counts_per_rev);
+        p
     }
 
     /// The largest joint torque the motor renders continuously (N·m): N · τ_max.
@@ -249,11 +296,12 @@ mod tests {
             coulomb_friction_nm: -0.1,
             ..CapstanParams::default()
         };
-        let msgs = p.problems().join("\n");
+        let msgs = p.problems().to_string();
+        assert_eq!(p.problems().0.len(), 3, "{msgs}");
         for k in [
-            "reduction",
-            "cable_stiffness_nm_per_rad",
-            "coulomb_friction_nm",
+            "master.capstan.reduction",
+            "master.capstan.cable_stiffness_nm_per_rad",
+            "master.capstan.coulomb_friction_nm",
         ] {
             assert!(msgs.contains(k), "{msgs}");
         }

@@ -7,6 +7,7 @@
 pub mod fixture;
 pub mod handheld;
 pub mod master;
+pub mod problem;
 pub mod teleop;
 #[cfg(test)]
 mod test_rng;

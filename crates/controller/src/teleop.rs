@@ -21,6 +21,7 @@
 use crate::fixture::{self, CommandLimits, PlannedPath};
 use crate::handheld::{self, HandheldGeometry};
 use crate::master::{self, MasterGeometry};
+use crate::problem::{number, Problem};
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use std::f64::consts::{PI, SQRT_2};
 use std::fmt;
@@ -103,114 +104,122 @@ impl Default for TeleopParams {
     }
 }
 
-/// A rejected parameter: the field and why.
+/// Rejected teleoperation parameters: every problem found, each a [`Problem`] (the field, its
+/// value and the rule it breaks), in the vocabulary of the bench's scenario validation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TeleopParamError {
-    /// The offending field, e.g. `"scale"`, `"torque_limits_nm[2]"` or `"mapping.scale"`.
-    pub field: &'static str,
-    /// What is wrong with it.
-    pub reason: String,
-}
-
-impl TeleopParamError {
-    fn new(field: &'static str, reason: impl Into<String>) -> Self {
-        TeleopParamError {
-            field,
-            reason: reason.into(),
-        }
-    }
+    /// Every problem, in the order of the checks (declaration order of the fields).
+    pub problems: Vec<Problem>,
 }
 
 impl fmt::Display for TeleopParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.field, self.reason)
+        for (i, p) in self.problems.iter().enumerate() {
+            if i > 0 {
+                f.write_str("; ")?;
+            }
+            write!(f, "{p}")?;
+        }
+        Ok(())
     }
 }
 
 impl std::error::Error for TeleopParamError {}
 
-/// `Ok` when `v` is finite and > 0.
-fn positive(field: &'static str, v: f64) -> Result<(), TeleopParamError> {
-    if !v.is_finite() {
-        return Err(TeleopParamError::new(
-            field,
-            format!("must be finite (got {v})"),
-        ));
-    }
-    if v <= 0.0 {
-        return Err(TeleopParamError::new(
-            field,
-            format!("must be positive (got {v})"),
-        ));
-    }
-    Ok(())
-}
+/// Collects the problems of a check.
+#[derive(Default)]
+struct Checks(Vec<Problem>);
 
-/// `Ok` when `v` is finite and ≥ 0.
-fn non_negative(field: &'static str, v: f64) -> Result<(), TeleopParamError> {
-    if !v.is_finite() {
-        return Err(TeleopParamError::new(
-            field,
-            format!("must be finite (got {v})"),
-        ));
+impl Checks {
+    /// `v` finite and > 0.
+    fn positive(&mut self, field: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.0
+                .push(Problem::new(field, number(v), "a finite number > 0"));
+        }
     }
-    if v < 0.0 {
-        return Err(TeleopParamError::new(
-            field,
-            format!("must not be negative (got {v})"),
-        ));
-    }
-    Ok(())
-}
 
-/// `Ok` when every component is finite.
-fn finite_vector(field: &'static str, v: &Vector3<f64>) -> Result<(), TeleopParamError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(TeleopParamError::new(field, "must be finite"))
+    /// `v` finite and ≥ 0.
+    fn non_negative(&mut self, field: &str, v: f64) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.0
+                .push(Problem::new(field, number(v), "a finite number ≥ 0"));
+        }
     }
-}
 
-/// `Ok` when `fc` is a positive cutoff below the Nyquist frequency `rate / 2`.
-fn cutoff(field: &'static str, fc: f64, rate_hz: f64) -> Result<(), TeleopParamError> {
-    positive(field, fc)?;
-    if fc >= 0.5 * rate_hz {
-        return Err(TeleopParamError::new(
-            field,
-            format!(
-                "must be below the Nyquist frequency {} Hz (got {fc})",
-                0.5 * rate_hz
-            ),
-        ));
+    /// Every component finite.
+    fn finite_vector(&mut self, field: &str, v: &[f64]) {
+        if !v.iter().all(|x| x.is_finite()) {
+            let shown: Vec<String> = v.iter().map(|x| number(*x)).collect();
+            self.0.push(Problem::new(
+                field,
+                format!("[{}]", shown.join(", ")),
+                "finite numbers",
+            ));
+        }
     }
-    Ok(())
+
+    /// `fc` a positive cutoff below the Nyquist frequency `rate / 2`.
+    /// A bad `rate_hz` is reported on its own: the cutoff is then only checked for being a
+    /// positive number.
+    fn cutoff(&mut self, field: &str, fc: f64, rate_hz: f64) {
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            self.positive(field, fc);
+            return;
+        }
+        if !(fc.is_finite() && fc > 0.0 && fc < 0.5 * rate_hz) {
+            self.0.push(Problem::new(
+                field,
+                number(fc),
+                format!(
+                    "0 < x < {} Hz (below the Nyquist frequency of rate_hz = {})",
+                    number(0.5 * rate_hz),
+                    number(rate_hz)
+                ),
+            ));
+        }
+    }
+
+    fn into_result(self) -> Result<(), TeleopParamError> {
+        if self.0.is_empty() {
+            Ok(())
+        } else {
+            Err(TeleopParamError { problems: self.0 })
+        }
+    }
 }
 
 impl TeleopParams {
-    /// Checks every field and names the first bad one (in declaration order): the rate, the
+    /// Every problem of the parameters, in declaration order (empty when valid): the rate, the
     /// scale and the torque limits must be finite and positive, the fixture gains and the
     /// force-feedback scale finite and non-negative, the filter cutoffs positive and below the
     /// Nyquist frequency `rate_hz / 2`.
-    pub fn validate(&self) -> Result<(), TeleopParamError> {
-        positive("rate_hz", self.rate_hz)?;
-        positive("scale", self.scale)?;
+    pub fn problems(&self) -> Vec<Problem> {
+        let mut c = Checks::default();
+        self.check(&mut c);
+        c.0
+    }
+
+    fn check(&self, c: &mut Checks) {
+        c.positive("rate_hz", self.rate_hz);
+        c.positive("scale", self.scale);
         if let Some(fc) = self.tremor_filter_hz {
-            cutoff("tremor_filter_hz", fc, self.rate_hz)?;
+            c.cutoff("tremor_filter_hz", fc, self.rate_hz);
         }
-        non_negative("fixture_stiffness_n_m", self.fixture_stiffness_n_m)?;
-        non_negative("fixture_damping_n_s_m", self.fixture_damping_n_s_m)?;
-        non_negative("force_feedback_scale", self.force_feedback_scale)?;
-        const NAMES: [&str; 3] = [
-            "torque_limits_nm[0]",
-            "torque_limits_nm[1]",
-            "torque_limits_nm[2]",
-        ];
-        for (name, l) in NAMES.iter().zip(self.torque_limits_nm) {
-            positive(name, l)?;
+        c.non_negative("fixture_stiffness_n_m", self.fixture_stiffness_n_m);
+        c.non_negative("fixture_damping_n_s_m", self.fixture_damping_n_s_m);
+        c.non_negative("force_feedback_scale", self.force_feedback_scale);
+        for (i, l) in self.torque_limits_nm.iter().enumerate() {
+            c.positive(&format!("torque_limits_nm[{i}]"), *l);
         }
-        cutoff("velocity_filter_hz", self.velocity_filter_hz, self.rate_hz)?;
-        Ok(())
+        c.cutoff("velocity_filter_hz", self.velocity_filter_hz, self.rate_hz);
+    }
+
+    /// `Ok` when [`TeleopParams::problems`] finds none; the error lists them all.
+    pub fn validate(&self) -> Result<(), TeleopParamError> {
+        let mut c = Checks::default();
+        self.check(&mut c);
+        c.into_result()
     }
 }
 
@@ -443,9 +452,9 @@ impl Teleoperation {
     /// at [`fixture::home_q`]) and command rate; `haptic`: false gives pure position
     /// teleoperation with gravity compensation only (fixture and force feedback off).
     ///
-    /// Errors name the first bad field: of `params` ([`TeleopParams::validate`]), then
+    /// The error lists every bad field: of `params` ([`TeleopParams::problems`]), then
     /// `mapping.*`, `master.*`, `slave` (its [`HandheldGeometry::validate`] message),
-    /// `slave_base`, `path`, `limits.*`.
+    /// `slave_base.*`, `path.*`, `limits.*`.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         params: TeleopParams,
@@ -457,43 +466,48 @@ impl Teleoperation {
         limits: CommandLimits,
         haptic: bool,
     ) -> Result<Self, TeleopParamError> {
-        params.validate()?;
-        positive("mapping.scale", mapping.scale)?;
+        let mut c = Checks::default();
+        params.check(&mut c);
+        c.positive("mapping.scale", mapping.scale);
         if (mapping.scale - params.scale).abs() > 1e-12 * params.scale {
-            return Err(TeleopParamError::new(
+            c.0.push(Problem::new(
                 "mapping.scale",
-                format!(
-                    "must equal params.scale = {} (got {})",
-                    params.scale, mapping.scale
-                ),
+                number(mapping.scale),
+                format!("equal to params.scale = {}", number(params.scale)),
             ));
         }
-        finite_vector("mapping.master_ref", &mapping.master_ref)?;
-        finite_vector("mapping.slave_ref", &mapping.slave_ref.coords)?;
-        if !mapping.rotation.coords.iter().all(|x| x.is_finite()) {
-            return Err(TeleopParamError::new("mapping.rotation", "must be finite"));
+        c.finite_vector("mapping.master_ref", mapping.master_ref.as_slice());
+        c.finite_vector("mapping.slave_ref", mapping.slave_ref.coords.as_slice());
+        c.finite_vector("mapping.rotation", mapping.rotation.coords.as_slice());
+        c.positive("master.a2_m", master.a2_m);
+        c.positive("master.a3_m", master.a3_m);
+        c.non_negative("master.a4_m", master.a4_m);
+        c.finite_vector("master.d5_m", &[master.d5_m]);
+        if let Err(e) = slave.validate() {
+            c.0.push(Problem::new(
+                "slave",
+                "its geometry",
+                format!("valid ({e})"),
+            ));
         }
-        positive("master.a2_m", master.a2_m)?;
-        positive("master.a3_m", master.a3_m)?;
-        non_negative("master.a4_m", master.a4_m)?;
-        if !master.d5_m.is_finite() {
-            return Err(TeleopParamError::new("master.d5_m", "must be finite"));
-        }
-        slave
-            .validate()
-            .map_err(|e| TeleopParamError::new("slave", e.to_string()))?;
-        let base_ok = slave_base.translation.vector.iter().all(|x| x.is_finite())
-            && slave_base.rotation.coords.iter().all(|x| x.is_finite());
-        if !base_ok {
-            return Err(TeleopParamError::new("slave_base", "must be finite"));
-        }
-        finite_vector("path", &path.q1.coords)?;
-        finite_vector("path", &path.q2.coords)?;
-        non_negative("limits.workspace_radius_m", limits.workspace_radius_m)?;
-        positive("limits.max_rate_m_s", limits.max_rate_m_s)?;
+        c.finite_vector(
+            "slave_base.translation",
+            slave_base.translation.vector.as_slice(),
+        );
+        c.finite_vector("slave_base.rotation", slave_base.rotation.coords.as_slice());
+        c.finite_vector("path.q1", path.q1.coords.as_slice());
+        c.finite_vector("path.q2", path.q2.coords.as_slice());
+        c.non_negative("limits.workspace_radius_m", limits.workspace_radius_m);
+        c.positive("limits.max_rate_m_s", limits.max_rate_m_s);
+        c.into_result()?;
         let q_home = fixture::home_q(&slave);
-        let p_home = handheld::fk(&slave, &q_home)
-            .map_err(|e| TeleopParamError::new("slave", format!("no home assembly: {e}")))?;
+        let p_home = handheld::fk(&slave, &q_home).map_err(|e| TeleopParamError {
+            problems: vec![Problem::new(
+                "slave",
+                "its geometry",
+                format!("assemblable at the home sliders ({e})"),
+            )],
+        })?;
         let d = mapping.vector_to_master(&(path.q2 - path.q1));
         let path_dir_master = if d.norm() > 0.0 {
             d.normalize()
@@ -1168,9 +1182,23 @@ mod tests {
         ];
         for (p, field) in cases {
             let e = p.validate().unwrap_err();
-            assert_eq!(e.field, field);
-            assert!(e.to_string().starts_with(&format!("{field}: ")), "{e}");
+            assert_eq!(e.problems.len(), 1, "{e}");
+            assert_eq!(e.problems[0].key, field);
+            assert!(e.to_string().starts_with(&format!("{field} = ")), "{e}");
+            assert_eq!(p.problems(), e.problems);
         }
+        // Every bad field is reported, not only the first.
+        let bad = TeleopParams {
+            scale: -1.0,
+            fixture_damping_n_s_m: f64::NAN,
+            velocity_filter_hz: 900.0,
+            ..d
+        };
+        let keys: Vec<String> = bad.problems().into_iter().map(|p| p.key).collect();
+        assert_eq!(
+            keys,
+            ["scale", "fixture_damping_n_s_m", "velocity_filter_hz"].map(String::from)
+        );
         // new() checks the rest and the scale's consistency.
         let mut m = mapping(0.0);
         m.scale = 2.0;
@@ -1185,7 +1213,7 @@ mod tests {
             true,
         )
         .unwrap_err();
-        assert_eq!(e.field, "mapping.scale");
+        assert_eq!(e.problems[0].key, "mapping.scale");
         let e = Teleoperation::new(
             TeleopParams { scale: 0.0, ..d },
             mgeom(),
@@ -1197,6 +1225,10 @@ mod tests {
             true,
         )
         .unwrap_err();
-        assert_eq!(e.to_string(), "scale: must be positive (got 0)");
+        // The inconsistent mapping scale is reported with the bad scale.
+        assert_eq!(
+            e.to_string(),
+            "scale = 0: must be a finite number > 0; mapping.scale = 3: must be equal to params.scale = 0"
+        );
     }
 }

@@ -472,7 +472,8 @@ fn validation_names_the_field() {
     ];
     for (p, field) in cases {
         let e = Operator::new(p, 0).unwrap_err();
-        assert_eq!(e.field, field, "{e}");
+        assert_eq!(e.0.len(), 1, "{e}");
+        assert_eq!(e.0[0].key, format!("operator.{field}"), "{e}");
         assert!(e.to_string().contains(field));
     }
     assert!(Operator::new(OperatorParams::default(), 0).is_ok());
@@ -480,7 +481,7 @@ fn validation_names_the_field() {
         damping_n_s_m: -1.0,
         ..Default::default()
     };
-    assert_eq!(h.validate().unwrap_err().field, "damping_n_s_m");
+    assert_eq!(h.validate().unwrap_err().0[0].key, "hand.damping_n_s_m");
 }
 
 #[test]

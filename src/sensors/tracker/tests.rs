@@ -277,7 +277,7 @@ fn validation_names_the_field() {
     ];
     for (p, field) in cases {
         let e = Tracker::new(p, 0).unwrap_err();
-        assert_eq!(e.field, field, "{e}");
+        assert_eq!(e.0[0].key, format!("tracker.{field}"), "{e}");
     }
     let e = serde_json::from_str::<TrackerParams>(r#"{"rate": 20}"#).unwrap_err();
     assert!(e.to_string().contains("rate"), "{e}");
