@@ -9,7 +9,7 @@
 use crate::disturbance::{HandImpedance, OperatorParams, RespirationParams};
 use crate::output::UserError;
 use crate::sensors::TrackerParams;
-use crate::validate::{check_structure, closed, number, open, Key, Kind, Problem, Problems};
+use crate::validate::{check_structure, closed, number, Key, Kind, Problem, Problems};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -442,17 +442,17 @@ const WORKSPACE: Key = Key::number(
     "controller.workspace_radius_mm",
     "mm",
     "10",
-    open(0.0),
+    closed(0.1),
     closed(50.0),
-    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm",
+    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm (below 0.1 mm the robot is locked)",
 );
 const MAX_RATE: Key = Key::number(
     "controller.max_rate_mm_s",
     "mm/s",
     "50",
-    open(0.0),
+    closed(0.1),
     closed(1000.0),
-    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts",
+    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts, below 0.1 mm/s nothing moves",
 );
 const SERVO_RATE: Key = Key::number(
     "servo.rate_hz",
@@ -467,7 +467,7 @@ const SERVO_KP: Key = Key::number(
     "servo.kp_per_s",
     "1/s",
     "150",
-    open(0.0),
+    closed(1.0),
     closed(5000.0),
     "150/s puts the loop's bandwidth at the drive's acceleration limit; 5000/s is far past the drives' bandwidth",
 );
@@ -483,7 +483,7 @@ const SERVO_VELOCITY_GAIN: Key = Key::number(
     "servo.velocity_gain_n_s_m",
     "N·s/m",
     "5000",
-    open(0.0),
+    closed(10.0),
     closed(100_000.0),
     "the drives' inner velocity loop as a rapier motor; 20× the default stays well resolved by the solver",
 );
@@ -531,18 +531,18 @@ const VOXEL: Key = Key::number(
     "bone.voxel_mm",
     "mm",
     "0.2",
-    closed(0.05),
+    closed(0.1),
     closed(0.2),
-    "the bench's resolution requirement is 0.2 mm; memory and voxelizing time grow as 1/voxel³ (0.05 mm: 96 M voxels for the 40 × 20 × 15 mm block)",
+    "the bench's resolution requirement is 0.2 mm; memory and time grow as 1/voxel³: at 0.1 mm the 40 × 20 × 15 mm block is 12 M voxels, 180 MB per repetition in flight (0.05 mm: 1.3 GB, 15 s to voxelize)",
 )
 .rule("≤ the block's smallest dimension");
 const LAMINA: Key = Key::number(
     "bone.lamina_thickness_mm",
     "mm",
     "5",
-    open(0.0),
+    closed(0.5),
     closed(20.0),
-    "SPEC §1: 2–6 mm; no lamina is thicker than 20 mm",
+    "SPEC §1: 2–6 mm; no lamina is thicker than 20 mm or thinner than 0.5 mm",
 )
 .rule("≤ the block's depth (the mesh's z extent)");
 const MARGIN: Key = Key::number(

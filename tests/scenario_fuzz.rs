@@ -157,6 +157,14 @@ fn text_of(scenario: &str, key: &Key, value: &toml::Value, short: bool) -> Strin
     toml::to_string(&t).expect("TOML of a table")
 }
 
+/// `SURGBENCH_FUZZ_SCALE=N` multiplies the case counts (a longer hunt than CI's).
+fn scale() -> u32 {
+    std::env::var("SURGBENCH_FUZZ_SCALE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1)
+}
+
 fn scratch() -> PathBuf {
     let d = std::env::temp_dir().join(format!("surgbench-fuzz-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -168,7 +176,7 @@ fn parse_never_panics_and_accepts_only_values_in_range() {
     let dir = scratch();
     let file = dir.join("case.toml");
     let mut runner = TestRunner::new(Config {
-        cases: 1500,
+        cases: 5000 * scale(),
         failure_persistence: None,
         ..Config::default()
     });
@@ -256,13 +264,14 @@ fn run_with_timeout(file: &Path, timeout: Duration) -> (Option<i32>, String, f64
 fn accepted_values_run_without_a_crash() {
     let dir = scratch();
     let mut runner = TestRunner::new(Config {
-        cases: 400,
+        cases: 2000 * scale(),
         failure_persistence: None,
         ..Config::default()
     });
     let t = Instant::now();
     let (runs, slowest) = (Cell::new(0usize), Cell::new(0.0f64));
-    let budget = 48;
+    let keys_run = std::cell::RefCell::new(std::collections::BTreeSet::new());
+    let budget = 120 * scale() as usize;
     runner
         .run(&case(12), |(scenario, key, value)| {
             if runs.get() >= budget {
@@ -283,6 +292,7 @@ fn accepted_values_run_without_a_crash() {
             std::fs::write(&file, &text).unwrap();
             let (code, err, secs) = run_with_timeout(&file, Duration::from_secs(60));
             runs.set(runs.get() + 1);
+            keys_run.borrow_mut().insert(key.key);
             slowest.set(slowest.get().max(secs));
             prop_assert!(
                 matches!(code, Some(0) | Some(3)),
@@ -295,7 +305,8 @@ fn accepted_values_run_without_a_crash() {
         .unwrap();
     let (runs, slowest) = (runs.get(), slowest.get());
     eprintln!(
-        "run: {runs} accepted cases run in {:.1} s (slowest {slowest:.2} s)",
+        "run: {runs} accepted cases ({} keys) run in {:.1} s (slowest {slowest:.2} s)",
+        keys_run.borrow().len(),
         t.elapsed().as_secs_f64()
     );
     assert!(runs >= budget / 2, "only {runs} accepted cases");

@@ -596,6 +596,8 @@ enum Source {
 enum Extra {
     File(&'static str, Vec<u8>),
     Dir(&'static str),
+    /// A sparse file of this many bytes (a huge file, written in no time).
+    Sparse(&'static str, u64),
 }
 
 struct Case {
@@ -807,6 +809,9 @@ fn corpus() -> Vec<Case> {
         Case::text("replay-empty", with_replay(&base), &["hand_replay"])
             .with(Extra::File("hand.csv", vec![]))
             .also("hand.csv"),
+        Case::text("replay-huge", with_replay(&base), &["hand_replay"])
+            .with(Extra::Sparse("hand.csv", 100 << 30))
+            .also("bytes"),
         Case::text("replay-far-away", with_replay(&base), &["hand_replay"])
             .with(Extra::File("hand.csv", csv("0,0,0,0\n0.1,1e6,0,0\n")))
             .also("hand.csv:3"),
@@ -949,6 +954,9 @@ fn the_corpus_of_malformed_inputs_is_rejected_fast_and_completely() {
             match e {
                 Extra::File(name, bytes) => std::fs::write(dir.path().join(name), bytes).unwrap(),
                 Extra::Dir(name) => std::fs::create_dir_all(dir.path().join(name)).unwrap(),
+                Extra::Sparse(name, len) => std::fs::File::create(dir.path().join(name))
+                    .and_then(|f| f.set_len(*len))
+                    .unwrap(),
             }
         }
         let file = match &case.source {

@@ -18,7 +18,7 @@
 //! Friction is Coulomb (Karnopp's stick–slip model: the rotor sticks while the net driving
 //! torque stays below the friction level) plus viscous.
 
-use crate::validate::{closed, open, Key, Problems};
+use crate::validate::{closed, Key, Problems};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of one capstan drive. Defaults describe a maxon RE 40 (150 W) driving the joint
@@ -88,7 +88,7 @@ const MAX_TORQUE: Key = Key::number(
     "master.capstan.max_motor_torque_nm",
     "N·m",
     "0.177",
-    open(0.0),
+    closed(0.001),
     closed(10.0),
     "maxon RE 40: 0.177 N·m continuous; 10 N·m is a motor the size of the arm",
 );
@@ -104,7 +104,7 @@ const CABLE_STIFFNESS: Key = Key::number(
     "master.capstan.cable_stiffness_nm_per_rad",
     "N·m/rad",
     "2800",
-    open(0.0),
+    closed(1.0),
     closed(1e6),
     "two 0.6 mm steel ropes give 2.8e3 N·m/rad; the sub-steps grow as √stiffness",
 );
