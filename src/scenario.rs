@@ -682,6 +682,9 @@ const TELEOP_FORCE_SCALE: Key = Key::number(
 impl Scenario {
     /// Every problem of the scenario (empty when valid): each key's range, and the rules that
     /// link keys. The model files are checked by [`parse`].
+    // The rules are written `!(a < b)` so that a NaN, reported by its key's own range, does
+    // not break a rule as well.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn problems(&self) -> Problems {
         let mut p = Problems::new();
         p.check(

@@ -294,6 +294,9 @@ const TREMOR_ENVELOPE_DEPTH: Key = Key::number(
 
 impl OperatorParams {
     /// Every problem of the parameters, each with its `operator.` key (empty when valid).
+    // The rules are written `!(a < b)` so that a NaN, reported by its key's own range, does
+    // not break a rule as well.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn problems(&self) -> Problems {
         let mut p = Problems::new();
         p.num(&SPEED, self.speed_m_s);
@@ -333,6 +336,7 @@ impl OperatorParams {
 }
 
 /// A `[low, high]` band: each end in the key's range, low ≤ high, high > 0.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN end is reported by the range
 fn check_band(p: &mut Problems, key: &Key, band: [f64; 2]) {
     p.nums(key, &band);
     p.check(

@@ -126,6 +126,9 @@ const AMPLITUDE_CV: Key = Key::number(
 
 impl RespirationParams {
     /// Every problem of the parameters, each with its `respiration.` key (empty when valid).
+    // The rules are written `!(a < b)` so that a NaN, reported by its key's own range, does
+    // not break a rule as well.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn problems(&self) -> Problems {
         let mut p = Problems::new();
         p.num(&AMPLITUDE, self.amplitude_m);

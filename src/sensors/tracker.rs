@@ -175,6 +175,9 @@ const ROTATION_NOISE: Key = Key::number(
 
 impl TrackerParams {
     /// Every problem of the parameters, each with its `tracker.` key (empty when valid).
+    // The rules are written `!(a < b)` so that a NaN, reported by its key's own range, does
+    // not break a rule as well.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn problems(&self) -> Problems {
         let mut p = Problems::new();
         p.num(&RATE, self.rate_hz);
