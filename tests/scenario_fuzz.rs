@@ -88,9 +88,59 @@ fn near_range(k: &Key) -> BoxedStrategy<f64> {
     .boxed()
 }
 
-/// An arbitrary TOML value for key `k`: of its own type (mostly), near its range or wild, or
-/// of another type.
-fn value_for(k: &'static Key, in_range_weight: u32) -> BoxedStrategy<toml::Value> {
+/// The numbers `k` holds in `scenario` (its default when the file leaves it out).
+fn current(k: &Key, scenario: &str) -> Vec<f64> {
+    let from_default = || {
+        let inner = k.default.trim_start_matches('[').trim_end_matches(']');
+        inner
+            .split(',')
+            .filter_map(|x| x.trim().parse::<f64>().ok())
+            .collect::<Vec<f64>>()
+    };
+    match lookup(&shipped(scenario), k.key) {
+        Some(toml::Value::Array(a)) => a
+            .iter()
+            .filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)))
+            .collect(),
+        Some(toml::Value::Float(f)) => vec![*f],
+        Some(toml::Value::Integer(i)) => vec![*i as f64],
+        _ => from_default(),
+    }
+}
+
+/// The value `k` holds in `scenario`, each element moved by up to ±10 % of its size (plus 5 %
+/// of the range's span): values near the scenario's working point, where a key whose range is
+/// only a part of its rule (the master's reference angles) is accepted.
+fn near_current(k: &'static Key, scenario: &str) -> BoxedStrategy<Vec<f64>> {
+    let (lo, span) = match k.kind {
+        Kind::Number { lo, hi } => {
+            let v = |b: Bound| match b {
+                Bound::Closed(v) | Bound::Open(v) => v,
+            };
+            (v(lo), v(hi) - v(lo))
+        }
+        Kind::Integer { lo, hi } => (lo as f64, (hi - lo) as f64),
+        _ => (0.0, 1.0),
+    };
+    let mut base = current(k, scenario);
+    if base.len() != k.len {
+        // A default the table states in words (`1 / teleop.scale`): the range's middle.
+        base = vec![lo + 0.5 * span; k.len];
+    }
+    let n = base.len().max(1);
+    proptest::collection::vec(-1.0..=1.0f64, n)
+        .prop_map(move |u| {
+            base.iter()
+                .zip(&u)
+                .map(|(x, u)| x + u * 0.1 * (x.abs() + 0.5 * span))
+                .collect()
+        })
+        .boxed()
+}
+
+/// An arbitrary TOML value for key `k` of `scenario`: of its own type (mostly), near the
+/// scenario's value, near its range or wild, or of another type.
+fn value_for(k: &'static Key, scenario: &str, in_range_weight: u32) -> BoxedStrategy<toml::Value> {
     use toml::Value;
     let number = prop_oneof![
         in_range_weight => near_range(k),
@@ -104,6 +154,13 @@ fn value_for(k: &'static Key, in_range_weight: u32) -> BoxedStrategy<toml::Value
         _ => Value::Float(x),
     };
     let scalar = number.prop_map(as_number);
+    let near = near_current(k, scenario).prop_map(move |v| {
+        if k.len > 1 {
+            Value::Array(v.into_iter().map(as_number).collect())
+        } else {
+            as_number(v[0])
+        }
+    });
     let own: BoxedStrategy<Value> = if k.len > 1 {
         let n = k.len;
         // Every element near the range, one element possibly wild.
@@ -135,17 +192,22 @@ fn value_for(k: &'static Key, in_range_weight: u32) -> BoxedStrategy<toml::Value
             .prop_map(Value::Array),
         Just(Value::Table(toml::Table::new())),
     ];
-    prop_oneof![in_range_weight.max(1) * 2 => own, 1 => wrong].boxed()
+    if matches!(k.kind, Kind::Number { .. } | Kind::Integer { .. }) {
+        prop_oneof![in_range_weight.max(1) * 2 => own, in_range_weight.max(1) => near, 1 => wrong]
+            .boxed()
+    } else {
+        prop_oneof![in_range_weight.max(1) * 2 => own, 1 => wrong].boxed()
+    }
 }
 
-/// A case: a shipped scenario with `key` set to `value`.
+/// A case: a shipped scenario with a key set to a value.
 fn case(in_range_weight: u32) -> impl Strategy<Value = (&'static str, &'static Key, toml::Value)> {
     let keys = fuzzed_keys();
     (
         proptest::sample::select(SHIPPED.to_vec()),
         proptest::sample::select(keys),
     )
-        .prop_flat_map(move |(s, k)| (Just(s), Just(k), value_for(k, in_range_weight)))
+        .prop_flat_map(move |(s, k)| (Just(s), Just(k), value_for(k, s, in_range_weight)))
 }
 
 fn text_of(scenario: &str, key: &Key, value: &toml::Value, short: bool) -> String {
@@ -263,52 +325,64 @@ fn run_with_timeout(file: &Path, timeout: Duration) -> (Option<i32>, String, f64
 #[test]
 fn accepted_values_run_without_a_crash() {
     let dir = scratch();
-    let mut runner = TestRunner::new(Config {
-        cases: 2000 * scale(),
-        failure_persistence: None,
-        ..Config::default()
-    });
+    let per_key = 2 * scale() as usize;
     let t = Instant::now();
     let (runs, slowest) = (Cell::new(0usize), Cell::new(0.0f64));
-    let keys_run = std::cell::RefCell::new(std::collections::BTreeSet::new());
-    let budget = 120 * scale() as usize;
-    runner
-        .run(&case(12), |(scenario, key, value)| {
-            if runs.get() >= budget {
-                return Ok(());
-            }
-            // duration_s itself under test: short values only.
-            let value = match (key.key, &value) {
-                ("duration_s", toml::Value::Float(d)) if d.is_finite() => {
-                    toml::Value::Float(d.clamp(-1.0, 0.05))
+    let mut keys_without_a_run = Vec::new();
+    // Every key in turn, so that each gets its accepted values run.
+    for key in fuzzed_keys() {
+        let runs_of_key = Cell::new(0usize);
+        let mut runner = TestRunner::new(Config {
+            cases: 96,
+            failure_persistence: None,
+            ..Config::default()
+        });
+        let cases = proptest::sample::select(SHIPPED.to_vec())
+            .prop_flat_map(move |sc| (Just(sc), value_for(key, sc, 12)));
+        runner
+            .run(&cases, |(scenario, value)| {
+                if runs_of_key.get() >= per_key {
+                    return Ok(());
                 }
-                _ => value,
-            };
-            let text = text_of(scenario, key, &value, true);
-            let file = dir.join(format!("run{}.toml", runs.get()));
-            if surgbench::scenario::parse(&file, text.clone()).is_err() {
-                return Ok(());
-            }
-            std::fs::write(&file, &text).unwrap();
-            let (code, err, secs) = run_with_timeout(&file, Duration::from_secs(60));
-            runs.set(runs.get() + 1);
-            keys_run.borrow_mut().insert(key.key);
-            slowest.set(slowest.get().max(secs));
-            prop_assert!(
-                matches!(code, Some(0) | Some(3)),
-                "{} = {} in {scenario}: exit {code:?}\n{err}",
-                key.key,
-                value
-            );
-            Ok(())
-        })
-        .unwrap();
+                // duration_s itself under test: short values only.
+                let value = match (key.key, &value) {
+                    ("duration_s", toml::Value::Float(d)) if d.is_finite() => {
+                        toml::Value::Float(d.clamp(-1.0, 0.05))
+                    }
+                    _ => value,
+                };
+                let text = text_of(scenario, key, &value, true);
+                let file = dir.join(format!("run{}.toml", runs.get()));
+                if surgbench::scenario::parse(&file, text.clone()).is_err() {
+                    return Ok(());
+                }
+                std::fs::write(&file, &text).unwrap();
+                let (code, err, secs) = run_with_timeout(&file, Duration::from_secs(60));
+                runs.set(runs.get() + 1);
+                runs_of_key.set(runs_of_key.get() + 1);
+                slowest.set(slowest.get().max(secs));
+                prop_assert!(
+                    matches!(code, Some(0) | Some(3)),
+                    "{} = {} in {scenario}: exit {code:?}\n{err}",
+                    key.key,
+                    value
+                );
+                Ok(())
+            })
+            .unwrap();
+        if runs_of_key.get() == 0 {
+            keys_without_a_run.push(key.key);
+        }
+    }
     let (runs, slowest) = (runs.get(), slowest.get());
     eprintln!(
-        "run: {runs} accepted cases ({} keys) run in {:.1} s (slowest {slowest:.2} s)",
-        keys_run.borrow().len(),
+        "run: {runs} accepted cases over {} keys run in {:.1} s (slowest {slowest:.2} s)",
+        fuzzed_keys().len() - keys_without_a_run.len(),
         t.elapsed().as_secs_f64()
     );
-    assert!(runs >= budget / 2, "only {runs} accepted cases");
+    assert!(
+        keys_without_a_run.is_empty(),
+        "no accepted value run for {keys_without_a_run:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
