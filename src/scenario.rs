@@ -444,7 +444,7 @@ const WORKSPACE: Key = Key::number(
     "10",
     closed(0.1),
     closed(50.0),
-    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm (below 0.1 mm the robot is locked)",
+    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm, and below 0.1 mm the fixture has no room to act",
 );
 const MAX_RATE: Key = Key::number(
     "controller.max_rate_mm_s",
@@ -452,7 +452,7 @@ const MAX_RATE: Key = Key::number(
     "50",
     closed(0.1),
     closed(1000.0),
-    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts, below 0.1 mm/s nothing moves",
+    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts, below 0.1 mm/s the sliders cannot follow a 2 mm/s hand",
 );
 const SERVO_RATE: Key = Key::number(
     "servo.rate_hz",
@@ -477,7 +477,7 @@ const SERVO_KD: Key = Key::number(
     "0",
     closed(0.0),
     closed(10.0),
-    "a dimensionless derivative gain; 10 amplifies the encoder's quantisation tenfold",
+    "a dimensionless derivative gain (0 by default); a large one only amplifies the encoder's quantisation",
 );
 const SERVO_VELOCITY_GAIN: Key = Key::number(
     "servo.velocity_gain_n_s_m",
@@ -485,7 +485,7 @@ const SERVO_VELOCITY_GAIN: Key = Key::number(
     "5000",
     closed(10.0),
     closed(100_000.0),
-    "the drives' inner velocity loop as a rapier motor; 20× the default stays well resolved by the solver",
+    "the drives' inner velocity loop as a rapier motor; 20× the default is far stiffer than a ball-screw drive",
 );
 const SERVO_COUNTS: Key = Key::integer(
     "servo.encoder_counts_per_rev",
@@ -668,7 +668,7 @@ const TELEOP_DAMPING: Key = Key::number(
     "5",
     closed(0.0),
     closed(100.0),
-    "5 N·s/m against the hand's 6; far more than the hand's damping cannot be rendered passively",
+    "5 N·s/m against the hand's 6 (README: passivity); 100 is 20 times the rendered default",
 );
 const TELEOP_FORCE_SCALE: Key = Key::number(
     "teleop.force_feedback_scale",
