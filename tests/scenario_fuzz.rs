@@ -32,9 +32,10 @@ fn shipped(name: &str) -> toml::Table {
     toml::from_str(&text).unwrap()
 }
 
-/// The keys a case may change: every key except the output path (`record` would write a
-/// recording) and the model files (whose content the corpus tests cover).
-fn fuzzed_keys() -> Vec<&'static Key> {
+/// The keys whose accepted values are run: every key except the output path (`record` would
+/// write a recording) and the model files (whose content the corpus tests cover). In process
+/// every key is fuzzed.
+fn run_keys() -> Vec<&'static Key> {
     all_keys()
         .into_iter()
         .filter(|k| !matches!(k.kind, Kind::OutputFile | Kind::File))
@@ -181,6 +182,7 @@ fn value_for(k: &'static Key, scenario: &str, in_range_weight: u32) -> BoxedStra
                 .prop_map(|s| Value::String(s.to_string()))
                 .boxed(),
             Kind::Text { .. } => "[a-z ]{0,12}".prop_map(Value::String).boxed(),
+            Kind::File | Kind::OutputFile => "[a-z./ ]{0,12}".prop_map(Value::String).boxed(),
             _ => scalar.boxed(),
         }
     };
@@ -202,7 +204,7 @@ fn value_for(k: &'static Key, scenario: &str, in_range_weight: u32) -> BoxedStra
 
 /// A case: a shipped scenario with a key set to a value.
 fn case(in_range_weight: u32) -> impl Strategy<Value = (&'static str, &'static Key, toml::Value)> {
-    let keys = fuzzed_keys();
+    let keys = all_keys();
     (
         proptest::sample::select(SHIPPED.to_vec()),
         proptest::sample::select(keys),
@@ -330,7 +332,7 @@ fn accepted_values_run_without_a_crash() {
     let (runs, slowest) = (Cell::new(0usize), Cell::new(0.0f64));
     let mut keys_without_a_run = Vec::new();
     // Every key in turn, so that each gets its accepted values run.
-    for key in fuzzed_keys() {
+    for key in run_keys() {
         let runs_of_key = Cell::new(0usize);
         let mut runner = TestRunner::new(Config {
             cases: 96,
@@ -377,7 +379,7 @@ fn accepted_values_run_without_a_crash() {
     let (runs, slowest) = (runs.get(), slowest.get());
     eprintln!(
         "run: {runs} accepted cases over {} keys run in {:.1} s (slowest {slowest:.2} s)",
-        fuzzed_keys().len() - keys_without_a_run.len(),
+        run_keys().len() - keys_without_a_run.len(),
         t.elapsed().as_secs_f64()
     );
     assert!(
