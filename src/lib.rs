@@ -36,4 +36,5 @@ pub mod reproduce;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
+pub mod validate;
 pub mod world;

@@ -112,6 +112,23 @@ macro_rules! out {
     };
 }
 
+/// Why `path` cannot be read as an input file of at most `max_bytes`, if it cannot: missing, a
+/// directory, not a regular file (a FIFO would block, `/dev/zero` would never end), too large.
+/// The reason does not repeat the path.
+pub fn unreadable(path: &Path, max_bytes: u64) -> Option<String> {
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Some("does not exist".into()),
+        Err(e) => Some(format!("cannot be read ({e})")),
+        Ok(m) if m.is_dir() => Some("is a directory, not a file".into()),
+        Ok(m) if !m.is_file() => Some("is not a regular file".into()),
+        Ok(m) if m.len() > max_bytes => Some(format!(
+            "holds {} bytes, more than the {max_bytes} a file of its kind may hold",
+            m.len()
+        )),
+        Ok(_) => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

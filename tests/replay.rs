@@ -86,7 +86,8 @@ fn a_malformed_replay_file_is_an_input_error_naming_file_and_line() {
 /// samples.
 #[test]
 fn a_hand_that_leaves_the_path_span_flags_its_errors() {
-    let d = dir().join("short");
+    // A folder of its own: the other tests of this file remove theirs.
+    let d = std::env::temp_dir().join(format!("surgbench-replay-short-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     // 1 s along the path, then back to 3 mm before Q₁ and held there.
     let mut csv = String::from("t_s,x_mm,y_mm,z_mm\n");
@@ -106,7 +107,9 @@ fn a_hand_that_leaves_the_path_span_flags_its_errors() {
     assert!(r.samples.short, "{:?}", r.samples);
     assert!(r.samples.path < r.samples.steps / 2, "{:?}", r.samples);
     // The shipped replay of a whole pass is not flagged.
-    let whole = scenario::load(&scenario_with_replay(&dir(), "locked", &offset_line())).unwrap();
+    let d2 = d.join("whole");
+    std::fs::create_dir_all(&d2).unwrap();
+    let whole = scenario::load(&scenario_with_replay(&d2, "locked", &offset_line())).unwrap();
     let w = surgbench::run::run_once(&surgbench::run::Model::compile(&whole).unwrap(), 1).unwrap();
     assert!(!w.samples.short, "{:?}", w.samples);
     // The text report says so.
@@ -117,4 +120,5 @@ fn a_hand_that_leaves_the_path_span_flags_its_errors() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(text.contains("FLAGGED: "), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
 }

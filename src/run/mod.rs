@@ -39,7 +39,8 @@ pub mod plant;
 pub mod sensing;
 pub mod tick;
 
-pub use model::{planned_path, task_frame, Model, Seeds, POSITIONING_S};
+pub use crate::scenario::{planned_path, task_frame};
+pub use model::{Model, Seeds, POSITIONING_S};
 pub use observe::{
     Frame, MasterFrame, Observer, RunResult, Samples, ScenarioResult, TeleopMetrics, Tick,
 };

@@ -7,14 +7,17 @@ use crate::actuators::slider::DriveParams;
 use crate::bone::{Bone, BoneConfig, CuttingModel};
 use crate::disturbance::OperatorParams;
 use crate::output::UserError;
-use crate::scenario::{ControllerKind, LoadedScenario};
+use crate::scenario::{
+    controller_params, hand_space, planned_path, task_frame, teleop_mapping, ControllerKind,
+    LoadedScenario,
+};
 use crate::sensors::Encoder;
 use crate::world::{SolverSettings, Urdf};
 use controller::fixture::{CommandLimits, PlannedPath};
 use controller::handheld::HandheldGeometry;
-use controller::master::{self as mk, MasterGeometry};
+use controller::master::MasterGeometry;
 use controller::teleop::{TeleopMapping, TeleopParams};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use std::path::Path;
 
 /// Time (s) before the measured pass of a teleoperated run during which the slave moves from
@@ -278,30 +281,9 @@ fn teleop_model(
         crate::models::master_geometry_from(&urdf.extensions, &master_urdf.display().to_string())
             .map_err(|e| master_error(UserError::input(e.to_string())))?;
     let tsec = sc.teleop.clone().unwrap_or_default();
-    let scale = tsec.scale;
-    let r = msec.reference_deg.map(f64::to_radians);
-    let mapping = TeleopMapping {
-        master_ref: mk::fk_position(&geometry, r[0], r[1], r[2]),
-        slave_ref: Point3::from((path.q1.coords + path.q2.coords) * 0.5),
-        rotation: UnitQuaternion::identity(),
-        scale,
-    };
-    let mut operator = sc.operator.clone();
-    operator.speed_m_s *= scale;
-    operator.start_offset_m = operator.start_offset_m.map(|v| v * scale);
-    operator.visual_threshold_m *= scale;
+    let mapping = teleop_mapping(&geometry, &msec.reference_deg, path, tsec.scale);
     let capstan = msec.capstan;
-    let limit = capstan.joint_torque_limit_nm();
-    let params = TeleopParams {
-        rate_hz: sc.servo.rate_hz,
-        scale,
-        tremor_filter_hz: (tsec.tremor_filter_hz > 0.0).then_some(tsec.tremor_filter_hz),
-        fixture_stiffness_n_m: tsec.fixture_stiffness_n_m,
-        fixture_damping_n_s_m: tsec.fixture_damping_n_s_m,
-        force_feedback_scale: tsec.force_feedback_scale.unwrap_or(1.0 / scale),
-        torque_limits_nm: [limit; 3],
-        ..TeleopParams::default()
-    };
+    let params = controller_params(&tsec, &sc.servo, &capstan);
     Ok(TeleopModel {
         hand_origin: mapping.to_master(&path.q1),
         hand_rotation: mapping.rotation.inverse() * task_in_bone.rotation,
@@ -311,31 +293,8 @@ fn teleop_model(
         params,
         haptic: tsec.haptic,
         capstan,
-        operator,
+        operator: hand_space(&sc.operator, tsec.scale),
     })
-}
-
-/// The planned path Q₁Q₂ of a scenario (bone frame, m).
-pub fn planned_path(s: &LoadedScenario) -> PlannedPath {
-    let p = &s.scenario.path;
-    PlannedPath {
-        q1: Point3::from(Vector3::from(p.q1_mm) * 1e-3),
-        q2: Point3::from(Vector3::from(p.q2_mm) * 1e-3),
-    }
-}
-
-/// The task frame S in the bone frame: origin Q₁, X_s along Q₁→Q₂, Z_s the bone's +z made
-/// orthogonal to X_s (out of the bone), Y_s = Z_s × X_s.
-pub fn task_frame(path: &PlannedPath) -> Isometry3<f64> {
-    let x = (path.q2 - path.q1).normalize();
-    let up = Vector3::z();
-    let z = (up - x * x.dot(&up)).normalize();
-    let y = z.cross(&x);
-    let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
-    Isometry3::from_parts(
-        Translation3::from(path.q1.coords),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    )
 }
 
 /// The cutting model of a scenario.

@@ -8,6 +8,7 @@ pub mod fixture;
 pub mod gravity;
 pub mod handheld;
 pub mod master;
+pub mod problem;
 pub mod teleop;
 #[cfg(test)]
 mod test_rng;
