@@ -1027,10 +1027,12 @@ struct CalibrateArgs {
 }
 
 fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
-    if a.rounds == 0 || a.repeats == 0 {
-        return Err(UserError::input(
-            "--rounds and --repeats must be at least 1",
-        ));
+    // A fit converges in a few rounds; 10 000 repetitions a round is the scenario's own bound.
+    if !(1..=100).contains(&a.rounds) || !(1..=10_000).contains(&a.repeats) {
+        return Err(UserError::input(format!(
+            "--rounds = {}, --repeats = {}: must be 1 ≤ rounds ≤ 100 and 1 ≤ repeats ≤ 10000",
+            a.rounds, a.repeats
+        )));
     }
     let s = crate::scenario::load(&a.file)?;
     // Check the files to be written before spending the calibration's time.

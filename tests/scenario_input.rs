@@ -1037,3 +1037,28 @@ fn the_corpus_of_malformed_inputs_is_rejected_fast_and_completely() {
     );
     assert!(ran >= 25);
 }
+
+#[test]
+fn calibrate_bounds_its_rounds_and_repeats() {
+    let dir = TempDir::new();
+    for (flag, value) in [
+        ("--rounds", "1000000"),
+        ("--repeats", "4000000000"),
+        ("--rounds", "0"),
+    ] {
+        let t = std::time::Instant::now();
+        let o = surgbench(
+            &["calibrate".as_ref(), flag.as_ref(), value.as_ref()],
+            &repo(),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(flag) && err.contains(value), "{err}");
+        assert!(
+            t.elapsed().as_secs_f64() < 1.0,
+            "{flag} {value} took {:?}",
+            t.elapsed()
+        );
+    }
+    assert!(dir.files().is_empty());
+}
