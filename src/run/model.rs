@@ -171,6 +171,10 @@ pub struct Model {
     pub limits: CommandLimits,
     /// The parts' rates.
     pub rates: Rates,
+    /// The path samples a repetition implies: the steps the intended motion takes to cover
+    /// Q₁Q₂ at the operator's speed (every measured step when a replayed hand sets the pace),
+    /// at most the measured steps ([`super::Samples::path_expected`]).
+    pub path_samples_expected: usize,
     /// Handheld or teleoperated.
     pub mode: Mode,
 }
@@ -226,6 +230,12 @@ impl Model {
             },
             steps: (sc.duration_s / dt).round() as usize,
         };
+        let speed = sc.operator.speed_m_s;
+        let path_samples_expected = if s.hand_replay.is_none() && speed > 0.0 {
+            ((path_len_m / speed * rates.physics_hz).floor() as usize).min(rates.steps)
+        } else {
+            rates.steps
+        };
         let mode = if teleop {
             Mode::Teleop(Box::new(teleop_model(s, &path, &task_in_bone)?))
         } else {
@@ -247,6 +257,7 @@ impl Model {
             burr_radius_m: 0.5 * sc.robot.burr_diameter_mm * 1e-3,
             limits,
             rates,
+            path_samples_expected,
             mode,
         })
     }

@@ -141,7 +141,8 @@ impl Plant {
     /// is not part of the measured pass (and a plunge in one time step would be an artificial
     /// force impulse).
     pub fn entry_hole(&mut self, radius: f64) {
-        let burr_bone = Isometry3::<f64>::identity().inverse() * self.robot.burr_centre();
+        // In the bone's rest frame (the world's), whatever respiration does at the start.
+        let burr_bone = self.robot.burr_centre();
         self.bone.cut(&burr_bone.coords, radius);
     }
 

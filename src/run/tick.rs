@@ -153,7 +153,7 @@ fn run(
 
     // Data: the plant, the hand on it, the sensors and the controller.
     let bone_home = Isometry3::identity();
-    let (mut plant, mut hand, mut sensors, mut control, task_world0);
+    let (mut plant, mut hand, mut sensors, mut control);
     match teleop {
         None => {
             let task0_world = bone_home * model.task_in_bone;
@@ -174,7 +174,6 @@ fn run(
                 .map_err(|e| param_error(&s.file, "tracker", &e))?;
             sensors = Sensors::new(Some(tracker), model.encoder, None);
             control = Control::handheld(model);
-            task_world0 = task0_world;
         }
         Some(tm) => {
             hand = Hand::new(intent, sc.hand).hold(Grip::Handle {
@@ -215,25 +214,15 @@ fn run(
                 }),
             );
             control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
-            task_world0 = model.task_in_bone;
         }
     }
     let guard = Guard::new(&plant);
-    let base_home = plant.robot.base_pose();
     let p_home_base = plant.robot.burr_in_base();
-    // The path implies as many samples as the intended motion takes to cover it (every
-    // measured step when a replayed hand sets the pace).
-    let speed = sc.operator.speed_m_s;
-    let path_expected = if s.hand_replay.is_none() && speed > 0.0 {
-        ((model.path_len_m / speed * rates.physics_hz).floor() as usize).min(rates.steps)
-    } else {
-        rates.steps
-    };
     let mut metrics = Metrics::new(
         model.path_len_m,
         model.geometry,
         teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
-        path_expected,
+        model.path_samples_expected,
     );
 
     // State carried from tick to tick.
@@ -277,11 +266,16 @@ fn run(
         } else {
             bone_home
         };
+        // The task frame in the world (on the moving bone; the teleoperated bone rests).
+        let task_world = if teleop.is_none() {
+            bone_pose * model.task_in_bone
+        } else {
+            model.task_in_bone
+        };
         // 2. What the operator sees, and where it moves its hand.
         let burr = plant.robot.burr_centre();
         let action = match &mut plant.master {
             None => {
-                let task_world = bone_pose * model.task_in_bone;
                 let perceived = if assisted {
                     display.map(|d| task_world.rotation.inverse() * d)
                 } else {
@@ -294,7 +288,7 @@ fn run(
                 // It watches the slave's burr against the drawn path (as unassisted), judging
                 // the error in hand units; during the positioning phase it holds its start.
                 let seen = measuring.then(|| {
-                    let e = model.task_in_bone.inverse() * burr;
+                    let e = task_world.inverse() * burr;
                     let scale = teleop.map_or(1.0, |tm| tm.mapping.scale);
                     Some(Vector3::new(0.0, e.y, e.z) * scale)
                 });
@@ -420,11 +414,6 @@ fn run(
         }
         // 9. Observers: the metrics and the caller's.
         let burr = plant.robot.burr_centre();
-        let task_world = if teleop.is_none() {
-            bone_pose * model.task_in_bone
-        } else {
-            task_world0
-        };
         let frame = Frame {
             step: k - rates.pre_steps,
             t: t + dt,
@@ -442,11 +431,7 @@ fn run(
             hand_force: action.force,
             tracker: sample,
             tick,
-            base: if teleop.is_none() {
-                plant.robot.base_pose()
-            } else {
-                base_home
-            },
+            base: plant.robot.base_pose(),
             bone: bone_pose,
             bone_model: &plant.bone,
             cut: &cut,
