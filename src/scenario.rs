@@ -35,6 +35,7 @@ pub struct Scenario {
     #[serde(default)]
     pub record: Option<PathBuf>,
     /// The robot.
+    #[serde(default)]
     pub robot: RobotSection,
     /// The control law.
     pub controller: ControllerSection,
@@ -140,8 +141,19 @@ fn default_duration() -> f64 {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSection {
-    /// URDF of the handheld robot.
-    pub urdf: PathBuf,
+    /// URDF of the handheld robot; or name it by geometry ([`Self::r_mm`], …).
+    #[serde(default)]
+    pub urdf: Option<PathBuf>,
+    /// Moving-platform radius r (mm): with `R_mm` and `L_mm` instead of `urdf`, the model is
+    /// generated for this geometry (`surgbench model handheld`) and cached per geometry.
+    #[serde(default)]
+    pub r_mm: Option<f64>,
+    /// Base radius R (mm).
+    #[serde(default, rename = "R_mm")]
+    pub big_r_mm: Option<f64>,
+    /// Link length L (mm).
+    #[serde(default, rename = "L_mm")]
+    pub l_mm: Option<f64>,
     /// Burr diameter (mm); the paper's grinder takes a spherical burr, 3 mm by default.
     #[serde(default = "default_burr")]
     pub burr_diameter_mm: f64,
@@ -149,6 +161,29 @@ pub struct RobotSection {
 
 fn default_burr() -> f64 {
     3.0
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        RobotSection {
+            urdf: None,
+            r_mm: None,
+            big_r_mm: None,
+            l_mm: None,
+            burr_diameter_mm: default_burr(),
+        }
+    }
+}
+
+impl RobotSection {
+    /// The geometry the section names by `r_mm`, `R_mm`, `L_mm` (all three given), if it does.
+    pub fn geometry(&self) -> Option<controller::handheld::HandheldGeometry> {
+        Some(controller::handheld::HandheldGeometry::from_mm(
+            self.r_mm?,
+            self.big_r_mm?,
+            self.l_mm?,
+        ))
+    }
 }
 
 /// Which control law runs.
@@ -337,6 +372,9 @@ pub const KEYS: &[Key] = &[
     RECORD,
     HAND_REPLAY,
     ROBOT_URDF,
+    ROBOT_R,
+    ROBOT_BIG_R,
+    ROBOT_L,
     BURR,
     KIND,
     WORKSPACE,
@@ -414,11 +452,38 @@ const HAND_REPLAY: Key = Key::other(
 .rule("not with teleoperation");
 const ROBOT_URDF: Key = Key::other(
     "robot.urdf",
-    "—",
+    "(none)",
     Kind::File,
     "the handheld robot's URDF (`surgbench model handheld`), checked at load",
 )
-.required();
+.rule("either robot.urdf or all of robot.r_mm, robot.R_mm, robot.L_mm");
+/// The robot by geometry: twice the paper's design box (SPEC §2, eq. 22–23: 20 ≤ r ≤ 30,
+/// 30 ≤ R ≤ 50, 40 ≤ L ≤ 60 mm) on either side.
+const ROBOT_R: Key = Key::number(
+    "robot.r_mm",
+    "mm",
+    "(none)",
+    closed(10.0),
+    closed(60.0),
+    "the paper optimises 20 ≤ r ≤ 30 mm (SPEC §2); half and twice that box; the model is generated and cached per geometry",
+);
+const ROBOT_BIG_R: Key = Key::number(
+    "robot.R_mm",
+    "mm",
+    "(none)",
+    closed(15.0),
+    closed(100.0),
+    "the paper optimises 30 ≤ R ≤ 50 mm; the prototype's base is 100 mm across (SPEC §2)",
+)
+.rule("R − r < L (the links reach the platform)");
+const ROBOT_L: Key = Key::number(
+    "robot.L_mm",
+    "mm",
+    "(none)",
+    closed(20.0),
+    closed(120.0),
+    "the paper optimises 40 ≤ L ≤ 60 mm; half and twice that range",
+);
 const BURR: Key = Key::number(
     "robot.burr_diameter_mm",
     "mm",
@@ -677,6 +742,59 @@ const TELEOP_FORCE_SCALE: Key = Key::number(
 );
 
 impl Scenario {
+    /// `[robot]`: a URDF or a geometry (all three of r, R, L), never both; the geometry within
+    /// its ranges and one whose links reach the platform.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    fn robot_problems(&self, p: &mut Problems) {
+        let r = &self.robot;
+        let given = [
+            (ROBOT_R, r.r_mm),
+            (ROBOT_BIG_R, r.big_r_mm),
+            (ROBOT_L, r.l_mm),
+        ];
+        let any_geometry = given.iter().any(|(_, v)| v.is_some());
+        if r.urdf.is_none() && !any_geometry {
+            p.push(Problem::new(
+                ROBOT_URDF.key,
+                "(missing)",
+                "given: a URDF path, or the geometry robot.r_mm, robot.R_mm, robot.L_mm",
+            ));
+            return;
+        }
+        if let (Some(u), true) = (&r.urdf, any_geometry) {
+            p.push(Problem::new(
+                ROBOT_URDF.key,
+                format!("{:?}", u.display().to_string()),
+                "not given with robot.r_mm, robot.R_mm, robot.L_mm (the geometry names the robot)",
+            ));
+        }
+        for (k, v) in &given {
+            match v {
+                Some(v) => p.num(k, *v),
+                None if any_geometry => p.push(Problem::new(
+                    k.key,
+                    "(missing)",
+                    "given with the other two of robot.r_mm, robot.R_mm, robot.L_mm",
+                )),
+                None => {}
+            }
+        }
+        if let (Some(sr), Some(br), Some(l)) = (r.r_mm, r.big_r_mm, r.l_mm) {
+            if given.iter().all(|(k, v)| v.is_some_and(|v| k.contains(v))) {
+                p.check(
+                    ROBOT_BIG_R.key,
+                    number(br),
+                    !(br - sr >= l),
+                    format!(
+                        "R − r < L = {} mm (here R − r = {} mm)",
+                        number(l),
+                        number(br - sr)
+                    ),
+                );
+            }
+        }
+    }
+
     /// Every problem of the scenario (empty when valid): each key's range, and the rules that
     /// link keys. The model files are checked by [`parse`].
     // The rules are written `!(a < b)` so that a NaN, reported by its key's own range, does
@@ -713,6 +831,7 @@ impl Scenario {
                 number(MAX_SOLVER_ITERATIONS)
             ),
         );
+        self.robot_problems(&mut p);
         p.num(&BURR, self.robot.burr_diameter_mm);
         p.num(&WORKSPACE, self.controller.workspace_radius_mm);
         p.num(&MAX_RATE, self.controller.max_rate_mm_s);
@@ -1038,6 +1157,16 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
             .unwrap_or_default();
         UserError::input(format!("{name}: {key}{}", e.to_string().trim()))
     })?;
+    parse_table(file, text, doc).map_err(|p| UserError::input(p.lines(&name)))
+}
+
+/// Validates the scenario `doc` (the TOML of `text`, as if read from `file`: relative paths
+/// are resolved against its folder): every problem of the file, or the loaded scenario.
+pub fn parse_table(
+    file: &Path,
+    text: String,
+    doc: toml::Table,
+) -> Result<LoadedScenario, Problems> {
     let keys = all_keys();
     let structure = check_structure(doc, &keys, &placeholder);
     let scenario: Scenario = match toml::Value::Table(structure.table.clone()).try_into() {
@@ -1051,7 +1180,7 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
                 "the scenario",
                 e.to_string().trim().to_string(),
             ));
-            return Err(UserError::input(p.lines(&name)));
+            return Err(p);
         }
     };
     let mut problems = structure.problems.clone();
@@ -1062,21 +1191,33 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
     }
     let ok = |key: &str| !structure.touches_bad(key);
     let dir = file.parent().unwrap_or(Path::new("."));
-    let urdf_path = dir.join(&scenario.robot.urdf);
+    let mut urdf_path = dir.join(scenario.robot.urdf.clone().unwrap_or_default());
     let bone_mesh_path = dir.join(&scenario.bone.mesh);
     let shown = |p: &Path| format!("{:?}", p.display().to_string());
     let file_problem =
         |key: &str, written: &Path, allowed: String| Problem::new(key, shown(written), allowed);
     // The model files' content too, so that a broken URDF or mesh fails here, before any
     // run or calibration starts (the messages name the model file and where in it).
-    if ok(ROBOT_URDF.key) {
+    // A robot named by geometry: the generated model, from the cache (generated there once).
+    let geometry = scenario.robot.geometry().filter(|_| problems.is_empty());
+    if let Some(g) = &geometry {
+        match crate::models::cached_handheld_model(g) {
+            Ok(p) => urdf_path = p,
+            Err(e) => problems.push(Problem::new(
+                ROBOT_R.key,
+                number(g.r_m * 1e3),
+                format!("a geometry the model generator can write: {e}"),
+            )),
+        }
+    }
+    if let (true, Some(urdf)) = (ok(ROBOT_URDF.key), &scenario.robot.urdf) {
         let why = unreadable(&urdf_path, MAX_MODEL_BYTES)
             .map(|why| format!("{} {why}", urdf_path.display()))
             .or_else(|| check_urdf(&urdf_path).err());
         if let Some(why) = why {
             problems.push(file_problem(
                 ROBOT_URDF.key,
-                &scenario.robot.urdf,
+                urdf,
                 format!("a handheld-robot URDF: {why}"),
             ));
         }
@@ -1137,7 +1278,7 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
         _ => None,
     };
     if !problems.is_empty() {
-        return Err(UserError::input(problems.lines(&name)));
+        return Err(problems);
     }
     let loaded = LoadedScenario {
         file: file.to_path_buf(),
@@ -1151,7 +1292,7 @@ pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
     if let Some(g) = &master_geometry {
         let sc = &loaded.scenario;
         if let Some(q) = teleop_start_problem(&loaded, g, sc.seed, sc.repeats) {
-            return Err(UserError::input(Problems(vec![q]).lines(&name)));
+            return Err(Problems(vec![q]));
         }
     }
     Ok(loaded)

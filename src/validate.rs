@@ -666,13 +666,13 @@ mod tests {
             "bogus",
             "tracker.rate",
             "tracker.rate_hz",
-            "robot.urdf",
+            "controller.kind",
         ] {
             assert!(keys.contains(&k), "{k} not reported: {}", s.problems);
         }
         assert!(s.touches_bad("tracker.rate_hz"));
         assert!(!s.touches_bad("tracker.latency_s"));
         assert!(lookup(&s.table, "tracker.rate_hz").is_none());
-        assert!(lookup(&s.table, "robot.urdf").is_some(), "placeholder");
+        assert!(lookup(&s.table, "controller.kind").is_some(), "placeholder");
     }
 }

@@ -294,6 +294,31 @@ fn missing_urdf() {
 }
 
 #[test]
+fn robot_by_geometry_needs_all_three_and_no_urdf() {
+    let text = base_scenario();
+    let partial = set_line(&text, "urdf", "r_mm = 20.0\nR_mm = 38.0");
+    rejects("partial-geometry", &partial, &["robot.L_mm = (missing)"]);
+    let both = set_line(
+        &text,
+        "burr_diameter_mm",
+        "burr_diameter_mm = 3.0\nr_mm = 20.0\nR_mm = 38.0\nL_mm = 53.0",
+    );
+    rejects(
+        "urdf-and-geometry",
+        &both,
+        &["robot.urdf", "not given with robot.r_mm"],
+    );
+    let neither = set_line(&text, "urdf", "");
+    rejects("no-robot", &neither, &["robot.urdf = (missing)"]);
+    let open = set_line(&text, "urdf", "r_mm = 20.0\nR_mm = 80.0\nL_mm = 53.0");
+    rejects(
+        "links-too-short",
+        &open,
+        &["robot.R_mm = 80: must be R − r < L = 53 mm"],
+    );
+}
+
+#[test]
 fn missing_bone_mesh() {
     let text = set_line(&base_scenario(), "mesh", "mesh = \"no_such_block.stl\"");
     rejects("missing-mesh", &text, &["bone.mesh", "no_such_block.stl"]);

@@ -75,6 +75,10 @@ fn serde_keys() -> Vec<String> {
     let mut s = common::load("teleop_haptic.toml").scenario;
     s.record = Some("out.rrd".into());
     s.hand_replay = Some("hand.csv".into());
+    // Not valid together with `urdf`, but every key serde knows.
+    s.robot.r_mm = Some(20.0);
+    s.robot.big_r_mm = Some(38.0);
+    s.robot.l_mm = Some(53.0);
     s.bone.specific_energy_j_per_mm3 = Some(2.5e-4);
     s.bone.friction_coefficient = Some(0.3);
     if let Some(t) = s.teleop.as_mut() {

@@ -20,6 +20,7 @@
 //! [`MasterGeometry`]: controller::master::MasterGeometry
 
 mod bone;
+pub mod cache;
 pub mod command;
 mod extensions;
 mod handheld;
@@ -29,6 +30,7 @@ mod stl;
 mod xml;
 
 pub use bone::{bone_block_stl, write_bone_block, SAWBONES_BLOCK_SIZE_M};
+pub use cache::{cache_dir, cached_handheld_model, CACHE_ENV};
 pub use command::ModelCommand;
 pub use extensions::{
     handheld_geometry_from, handheld_geometry_of, joint_origin, link_poses, load_urdf,
