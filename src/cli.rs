@@ -38,6 +38,10 @@ enum Command {
     Run(RunArgs),
     /// Fit the operator model's drift to the paper's UNASSISTED figures (never the assisted).
     Calibrate(CalibrateArgs),
+    /// Run a sweep: a scenario crossed with axes of its keys, over many seeds, on this machine
+    /// or as one shard of a Slurm job array or Kubernetes Indexed Job; `sweep merge` joins the
+    /// shards.
+    Sweep(crate::sweep::SweepArgs),
     /// Read a rerun recording (`run --record`) back and print a summary: entities, time
     /// range, sample counts and the metrics recomputed from the recorded trajectory.
     Inspect(InspectArgs),
@@ -342,6 +346,7 @@ pub fn run(cli: Cli) -> Result<(), UserError> {
         Command::Run(a) => run_run(&a),
         Command::Calibrate(a) => run_calibrate(&a),
         Command::Inspect(a) => run_inspect(&a),
+        Command::Sweep(a) => crate::sweep::command::run(&a, &INTERRUPT),
     }
 }
 

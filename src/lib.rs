@@ -36,5 +36,6 @@ pub mod reproduce;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
+pub mod sweep;
 pub mod validate;
 pub mod world;

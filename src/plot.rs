@@ -63,10 +63,10 @@ fn tmp_path(path: &Path) -> PathBuf {
     path.with_extension("tmp.png")
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// Render into a temporary PNG and rename it over `path` on success.
-fn render_atomic<F>(path: &Path, size: (u32, u32), draw: F) -> anyhow::Result<()>
+pub(crate) fn render_atomic<F>(path: &Path, size: (u32, u32), draw: F) -> anyhow::Result<()>
 where
     F: FnOnce(&Area<'_>) -> anyhow::Result<()>,
 {
@@ -91,7 +91,7 @@ where
 }
 
 /// Colours for successive series (dark enough for lines on white).
-const SERIES_COLORS: [RGBColor; 8] = [
+pub(crate) const SERIES_COLORS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -103,7 +103,7 @@ const SERIES_COLORS: [RGBColor; 8] = [
 ];
 
 /// `[lo, hi]` padded by `frac` of the span; degenerate or empty ranges become a unit range.
-fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
+pub(crate) fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) || lo > hi {
         return (-1.0, 1.0);
     }
@@ -127,7 +127,7 @@ fn equal_aspect(x: (f64, f64), y: (f64, f64), w: f64, h: f64) -> ((f64, f64), (f
 }
 
 /// Tick labels with as many decimals as the axis span needs (no "250.0").
-fn tick_formatter(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
+pub(crate) fn tick_formatter(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
     let span = (hi - lo).abs();
     let decimals = if span >= 50.0 {
         0

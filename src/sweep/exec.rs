@@ -1,0 +1,448 @@
+//! Running a sweep (or one shard of it): worker threads take runs in order, one writer appends
+//! each finished run's line whole, and a finished shard's lines are sorted and summarised.
+//!
+//! * A cell's scenario is compiled once ([`crate::run::Model`]) when its first run starts and
+//!   dropped when its last run ends, so memory holds at most a few models, whatever the
+//!   sweep's size; lines go straight to disk.
+//! * Killed at any moment (`kill -9` included), the folder holds whole lines and at most one
+//!   torn last line, which `--resume` cuts before it runs what is missing.
+//! * Ctrl-C stops taking runs; the running ones finish and write their lines (exit 130).
+
+use super::def::Sweep;
+use super::hash::{COMMIT, VERSION};
+use super::lines::{scan, write_lines, Entry, RunLine, RUNS_FILE};
+use super::summary::{self, AxisInfo, CellInfo, Manifest, ShardInfo, FORMAT};
+use crate::output::UserError;
+use crate::run::{Model, DIVERGED_CODE};
+use std::collections::HashSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+
+/// One shard of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// 0-based.
+    pub index: usize,
+    /// Shards in all.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The runs of a sweep of `runs` this shard takes: a contiguous block, the blocks' sizes
+    /// differing by at most one.
+    pub fn range(&self, runs: usize) -> std::ops::Range<usize> {
+        let at = |i: usize| (runs as u128 * i as u128 / self.count as u128) as usize;
+        at(self.index)..at(self.index + 1)
+    }
+
+    /// The folder a shard writes in, under the sweep's `--out`.
+    pub fn dir(&self, out: &Path) -> PathBuf {
+        out.join(format!("shard-{}-of-{}", self.index, self.count))
+    }
+}
+
+/// How to run.
+pub struct Options<'a> {
+    /// The result folder (a shard writes in `out/shard-I-of-N`).
+    pub out: PathBuf,
+    /// Worker threads.
+    pub jobs: usize,
+    /// The shard, if the sweep is split.
+    pub shard: Option<Shard>,
+    /// Continue the runs in `out`.
+    pub resume: bool,
+    /// Record the first seed of each cell to `out/rrd/cell-NNNN.rrd`.
+    pub record_first: bool,
+    /// The rate of a recording's decimated content (Hz).
+    pub record_rate_hz: f64,
+    /// Show progress on stderr.
+    pub progress: bool,
+    /// Set by Ctrl-C.
+    pub interrupt: &'a AtomicBool,
+    /// Write the plots when done (the merge writes a sharded sweep's).
+    pub plots: bool,
+}
+
+/// What a sweep did.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The folder written.
+    pub dir: PathBuf,
+    /// Runs of this shard (or sweep).
+    pub runs: usize,
+    /// Of them, done before this invocation (`--resume`).
+    pub resumed: usize,
+    /// Of them, run now.
+    pub ran: usize,
+    /// Diverged runs among those run now.
+    pub diverged: usize,
+    /// Stopped by Ctrl-C before the end.
+    pub interrupted: bool,
+    /// Wall-clock time of the runs (s).
+    pub wall_s: f64,
+}
+
+/// The manifest of sweep `sw` (and shard).
+pub fn manifest(sw: &Sweep, shard: Option<Shard>) -> Manifest {
+    let runs = sw.runs();
+    Manifest {
+        format: FORMAT.into(),
+        sweep: sw.name.clone(),
+        description: sw.description.clone(),
+        sweep_hash: sw.hash.clone(),
+        scenario_hash: sw.base_hash.clone(),
+        seeds: sw.seeds.clone(),
+        axes: sw
+            .axes
+            .iter()
+            .map(|a| AxisInfo {
+                name: a.name.clone(),
+                keys: a.keys.clone(),
+                values: a.values.iter().map(super::def::json_of).collect(),
+            })
+            .collect(),
+        set: sw
+            .set
+            .iter()
+            .map(|(k, v)| (k.clone(), super::def::json_of(v)))
+            .collect(),
+        cells: sw
+            .cells
+            .iter()
+            .map(|c| CellInfo {
+                index: c.index,
+                at: c.at.clone(),
+                label: c.label.clone(),
+                params: c.params.clone(),
+                scenario_hash: c.scenario_hash.clone(),
+            })
+            .collect(),
+        runs,
+        shard: shard.map(|s| {
+            let r = s.range(runs);
+            ShardInfo {
+                index: s.index,
+                count: s.count,
+                first_run: r.start,
+                end_run: r.end,
+            }
+        }),
+        version: VERSION.into(),
+        commit: COMMIT.into(),
+    }
+}
+
+/// The recording of cell `cell` in `dir`.
+pub fn recording_path(dir: &Path, cell: usize) -> PathBuf {
+    dir.join("rrd").join(format!("cell-{cell:04}.rrd"))
+}
+
+/// A cell's compiled model while some of its runs are still to come.
+struct CellState {
+    model: Option<Arc<Model>>,
+    remaining: usize,
+}
+
+enum Msg {
+    Line(Box<RunLine>),
+    Fatal(UserError),
+}
+
+/// Runs sweep `sw` (its shard) into `o.out`.
+pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
+    let m = manifest(sw, o.shard);
+    let dir = match o.shard {
+        Some(s) => s.dir(&o.out),
+        None => o.out.clone(),
+    };
+    let range = m.range();
+    let runs_path = dir.join(RUNS_FILE);
+    let mut done: HashSet<usize> = HashSet::new();
+    if runs_path.exists() {
+        if !o.resume {
+            return Err(UserError::input(format!(
+                "{} exists: --resume continues that sweep, or choose another --out",
+                runs_path.display()
+            )));
+        }
+        let old = Manifest::read(&dir)?;
+        if old.sweep_hash != m.sweep_hash || old.shard != m.shard {
+            return Err(UserError::input(format!(
+                "{}: holds runs of another sweep or shard (sweep {} {}, shard {:?}); --resume continues only the same sweep file, scenario and shard",
+                dir.display(),
+                old.sweep,
+                old.sweep_hash,
+                old.shard.map(|s| format!("{}/{}", s.index, s.count))
+            )));
+        }
+        recover(&runs_path, &m, &mut done)?;
+    } else {
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| UserError::failure(format!("cannot create {}: {e}", dir.display())))?;
+        m.write(&dir)?;
+    }
+    let todo: Vec<usize> = range.clone().filter(|r| !done.contains(r)).collect();
+    let resumed = range.len() - todo.len();
+    let mut cells: Vec<Mutex<CellState>> = (0..sw.cells.len())
+        .map(|_| {
+            Mutex::new(CellState {
+                model: None,
+                remaining: 0,
+            })
+        })
+        .collect();
+    for &r in &todo {
+        let (c, _) = sw.run(r);
+        if let Ok(s) = cells[c].get_mut() {
+            s.remaining += 1;
+        }
+    }
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&runs_path)
+        .map_err(|e| UserError::failure(format!("cannot open {}: {e}", runs_path.display())))?;
+    let next = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let jobs = o.jobs.clamp(1, todo.len().max(1));
+    let started = std::time::Instant::now();
+    let bar =
+        super::progress::Progress::new(&sw.name, range.len() as u64, resumed as u64, o.progress);
+    let (tx, rx) = mpsc::channel::<Msg>();
+    let mut ran = 0;
+    let mut diverged = 0;
+    let mut fatal: Option<UserError> = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (todo, next, stop, cells, m) = (&todo, &next, &stop, &cells, &m);
+            let dir = &dir;
+            scope.spawn(move || loop {
+                if stop.load(Ordering::SeqCst) || o.interrupt.load(Ordering::SeqCst) {
+                    break;
+                }
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&r) = todo.get(i) else { break };
+                let msg = match one_run(sw, m, r, &cells[sw.run(r).0], dir, o) {
+                    Ok(line) => Msg::Line(Box::new(line)),
+                    Err(e) => {
+                        stop.store(true, Ordering::SeqCst);
+                        Msg::Fatal(e)
+                    }
+                };
+                if tx.send(msg).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for msg in rx {
+            match msg {
+                Msg::Line(line) => {
+                    let mut text = match serde_json::to_string(&*line) {
+                        Ok(t) => t,
+                        Err(e) => {
+                            stop.store(true, Ordering::SeqCst);
+                            fatal.get_or_insert(UserError::failure(format!(
+                                "cannot encode run {}: {e}",
+                                line.run
+                            )));
+                            continue;
+                        }
+                    };
+                    text.push('\n');
+                    // One write of the whole line: a kill leaves it whole or absent.
+                    if let Err(e) = file.write_all(text.as_bytes()) {
+                        stop.store(true, Ordering::SeqCst);
+                        fatal.get_or_insert(UserError::failure(format!(
+                            "cannot write {}: {e}",
+                            runs_path.display()
+                        )));
+                        continue;
+                    }
+                    ran += 1;
+                    if line.status != "ok" {
+                        diverged += 1;
+                    }
+                    bar.inc();
+                }
+                Msg::Fatal(e) => {
+                    fatal.get_or_insert(e);
+                }
+            }
+        }
+    });
+    bar.finish();
+    let _ = file.sync_all();
+    drop(file);
+    if let Some(e) = fatal {
+        return Err(e);
+    }
+    let outcome = Outcome {
+        dir: dir.clone(),
+        runs: range.len(),
+        resumed,
+        ran,
+        diverged,
+        interrupted: resumed + ran < range.len(),
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    if !outcome.interrupted {
+        finish(&dir, &m, o.plots)?;
+    }
+    Ok(outcome)
+}
+
+/// Runs run `r` (compiling its cell's model if it is the first) and makes its line.
+fn one_run(
+    sw: &Sweep,
+    m: &Manifest,
+    r: usize,
+    cell: &Mutex<CellState>,
+    dir: &Path,
+    o: &Options<'_>,
+) -> Result<RunLine, UserError> {
+    let (c, seed) = sw.run(r);
+    let lock = || {
+        cell.lock()
+            .map_err(|_| UserError::failure("a sweep worker panicked".to_string()))
+    };
+    let model = {
+        let mut st = lock()?;
+        match &st.model {
+            Some(mdl) => mdl.clone(),
+            None => {
+                let mdl = Arc::new(Model::compile(&sw.cells[c].scenario)?);
+                st.model = Some(mdl.clone());
+                mdl
+            }
+        }
+    };
+    let record = o.record_first && seed == sw.seeds[0];
+    let result = if record {
+        let opts = crate::record::RecordOptions {
+            path: recording_path(dir, c),
+            rate_hz: o.record_rate_hz,
+        };
+        crate::output::ensure_parent(&opts.path)?;
+        crate::record::record_run(&model, seed, &opts)
+    } else {
+        crate::run::run_once(&model, seed)
+    };
+    drop(model);
+    {
+        let mut st = lock()?;
+        st.remaining = st.remaining.saturating_sub(1);
+        if st.remaining == 0 {
+            st.model = None;
+        }
+    }
+    let cell = &sw.cells[c];
+    let (status, error, metrics) = match result {
+        Ok(res) => {
+            let v = serde_json::to_value(&res)
+                .map_err(|e| UserError::failure(format!("cannot encode run {r}: {e}")))?;
+            ("ok", None, Some(v))
+        }
+        Err(e) if e.code == DIVERGED_CODE => ("diverged", Some(e.message), None),
+        Err(e) => {
+            return Err(UserError {
+                code: e.code,
+                message: format!(
+                    "run {r} (cell {c}: {}, seed {seed}): {}",
+                    cell.label, e.message
+                ),
+            })
+        }
+    };
+    Ok(RunLine {
+        run: r,
+        cell: c,
+        seed,
+        params: cell.params.clone(),
+        status: status.into(),
+        error,
+        metrics,
+        scenario_hash: cell.scenario_hash.clone(),
+        sweep_hash: m.sweep_hash.clone(),
+        version: m.version.clone(),
+        commit: m.commit.clone(),
+    })
+}
+
+/// `--resume`: the runs already in `path`; a torn last line is cut, and a file with a run
+/// twice (which one writer never writes) is rewritten with each run once.
+fn recover(path: &Path, m: &Manifest, done: &mut HashSet<usize>) -> Result<(), UserError> {
+    let s = scan(path, 0, &m.sweep_hash)?;
+    let range = m.range();
+    let mut keep: Vec<Entry> = Vec::new();
+    for e in &s.entries {
+        if !range.contains(&e.run) {
+            return Err(UserError::input(format!(
+                "{}: run {} is outside this shard's runs {}–{}",
+                path.display(),
+                e.run,
+                range.start,
+                range.end.saturating_sub(1)
+            )));
+        }
+        if done.insert(e.run) {
+            keep.push(*e);
+        }
+    }
+    if keep.len() < s.entries.len() {
+        write_lines(&[path.to_path_buf()], &keep, path)?;
+    } else if let Some(at) = s.torn_at {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .and_then(|f| f.set_len(at).map(|_| f));
+        f.map_err(|e| UserError::failure(format!("cannot cut {}: {e}", path.display())))?;
+    }
+    Ok(())
+}
+
+/// A finished folder: its lines sorted by run, the summary, and the plots.
+pub fn finish(dir: &Path, m: &Manifest, plots: bool) -> Result<summary::Summary, UserError> {
+    let path = dir.join(RUNS_FILE);
+    let s = scan(&path, 0, &m.sweep_hash)?;
+    let mut entries = s.entries;
+    entries.sort();
+    let files = [path.clone()];
+    write_lines(&files, &entries, &path)?;
+    // Offsets of the sorted file.
+    let mut offset = 0;
+    for e in &mut entries {
+        e.offset = offset;
+        offset += e.len;
+    }
+    let sum = summary::summarize(m, &files, &entries)?;
+    summary::write(dir, &sum)?;
+    if plots {
+        super::plots::write_all(&dir.join("plots"), m, &sum)?;
+    }
+    Ok(sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_cover_the_runs_once_in_blocks() {
+        for runs in [0usize, 1, 5, 6, 7, 100] {
+            for count in 1..=7 {
+                let mut next = 0;
+                for index in 0..count {
+                    let r = Shard { index, count }.range(runs);
+                    assert_eq!(r.start, next);
+                    assert!(r.len() <= runs / count + 1);
+                    next = r.end;
+                }
+                assert_eq!(next, runs);
+            }
+        }
+    }
+}
