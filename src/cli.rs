@@ -346,7 +346,7 @@ pub fn run(cli: Cli) -> Result<(), UserError> {
         Command::Run(a) => run_run(&a),
         Command::Calibrate(a) => run_calibrate(&a),
         Command::Inspect(a) => run_inspect(&a),
-        Command::Sweep(a) => crate::sweep::command::run(&a, &INTERRUPT),
+        Command::Sweep(a) => crate::sweep::command::run(&a, &INTERRUPT, install_interrupt_handler),
     }
 }
 

@@ -213,8 +213,30 @@ fn case(in_range_weight: u32) -> impl Strategy<Value = (&'static str, &'static K
         .prop_flat_map(move |(s, k)| (Just(s), Just(k), value_for(k, s, in_range_weight)))
 }
 
+/// The robot's geometry keys, with the prototype's values (SPEC §2: r = 20, R = 38, L = 53 mm).
+const GEOMETRY: [(&str, f64); 3] = [
+    ("robot.r_mm", 20.0),
+    ("robot.R_mm", 38.0),
+    ("robot.L_mm", 53.0),
+];
+
+/// Models generated for geometries go to a scratch cache, not the user's.
+fn isolate_cache() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| std::env::set_var("SURGBENCH_CACHE_DIR", scratch().join("cache")));
+}
+
 fn text_of(scenario: &str, key: &Key, value: &toml::Value, short: bool) -> String {
     let mut t = shipped(scenario);
+    // A geometry key names the robot by geometry: no URDF, the other two at the prototype's.
+    if GEOMETRY.iter().any(|(k, _)| *k == key.key) {
+        if let Some(toml::Value::Table(r)) = t.get_mut("robot") {
+            r.remove("urdf");
+        }
+        for (k, v) in GEOMETRY {
+            insert(&mut t, k, toml::Value::Float(v));
+        }
+    }
     insert(&mut t, key.key, value.clone());
     if short && key.key != "duration_s" {
         insert(&mut t, "duration_s", toml::Value::Float(0.02));
@@ -238,6 +260,7 @@ fn scratch() -> PathBuf {
 
 #[test]
 fn parse_never_panics_and_accepts_only_values_in_range() {
+    isolate_cache();
     let dir = scratch();
     let file = dir.join("case.toml");
     let mut runner = TestRunner::new(Config {
@@ -327,6 +350,7 @@ fn run_with_timeout(file: &Path, timeout: Duration) -> (Option<i32>, String, f64
 
 #[test]
 fn accepted_values_run_without_a_crash() {
+    isolate_cache();
     let dir = scratch();
     let per_key = 2 * scale() as usize;
     let t = Instant::now();

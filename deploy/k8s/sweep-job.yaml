@@ -76,7 +76,7 @@ spec:
           command:
             - surgbench
             - sweep
-            - /sweeps/grid.toml     # EDIT: the sweep file (a key of the surgbench-sweeps ConfigMap)
+            - /sweeps/tracker_rate.toml     # EDIT: the sweep file (a key of the surgbench-sweeps ConfigMap)
             - --out
             - /results
             - --shards

@@ -38,7 +38,7 @@
 set -euo pipefail
 
 # ---- What to run: edit the defaults, or override them (positional arguments, environment) ---
-SWEEP=${1:-${SWEEP:-sweeps/grid.toml}}          # the sweep file
+SWEEP=${1:-${SWEEP:-sweeps/tracker_rate.toml}}          # the sweep file
 OUT=${2:-${OUT:-results/$(basename -- "$SWEEP" .toml)}}   # the result folder (shared file system)
 SHARDS=${SHARDS:-8}                             # the number of shards = array tasks
 THROTTLE=${THROTTLE:-4}                         # at most this many tasks at once (0: no limit)

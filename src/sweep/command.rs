@@ -148,8 +148,13 @@ pub fn resolve_shard(
     Ok(None)
 }
 
-/// Runs `surgbench sweep …`.
-pub fn run(a: &SweepArgs, interrupt: &'static AtomicBool) -> Result<(), UserError> {
+/// Runs `surgbench sweep …`; `on_ctrl_c` makes Ctrl-C set `interrupt` (called only when runs
+/// are about to start).
+pub fn run(
+    a: &SweepArgs,
+    interrupt: &'static AtomicBool,
+    on_ctrl_c: fn(),
+) -> Result<(), UserError> {
     if let Some(SweepSubcommand::Merge(m)) = &a.merge {
         return run_merge(m);
     }
@@ -184,7 +189,7 @@ pub fn run(a: &SweepArgs, interrupt: &'static AtomicBool) -> Result<(), UserErro
     if a.dry_run {
         return dry_run(&sw, shard, &out, a.json);
     }
-    crate::cli::install_interrupt_handler();
+    on_ctrl_c();
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
