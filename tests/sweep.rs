@@ -66,6 +66,14 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `d/NAME.toml`: a sweep of the paper's assisted scenario (by absolute path) with `rest`.
+fn sweep_file(d: &Path, name: &str, rest: &str) -> PathBuf {
+    let f = d.join(format!("{name}.toml"));
+    let scenario = repo().join("scenarios/paper_assisted.toml");
+    std::fs::write(&f, format!("scenario = {:?}\n{rest}", s(&scenario))).unwrap();
+    f
+}
+
 /// The run indices of a runs.jsonl, in file order.
 fn runs_of(p: &Path) -> Vec<usize> {
     String::from_utf8(read(p))
@@ -156,15 +164,11 @@ fn sharded_and_merged_equals_unsharded_byte_for_byte() {
 #[test]
 fn a_sweep_killed_mid_run_resumes_without_duplicates_or_losses() {
     let d = tmp("resume");
-    let sweep = d.join("resume.toml");
-    std::fs::write(
-        &sweep,
-        format!(
-            "scenario = {:?}\nseeds = 6\n[axes]\n\"tracker.rate_hz\" = [20, 250]\n[set]\nduration_s = 1.0\n",
-            repo().join("scenarios/paper_assisted.toml").display().to_string()
-        ),
-    )
-    .unwrap();
+    let sweep = sweep_file(
+        &d,
+        "resume",
+        "seeds = 6\n[axes]\n\"tracker.rate_hz\" = [20, 250]\n[set]\nduration_s = 1.0\n",
+    );
     let whole = d.join("whole");
     ok(&[
         "sweep",
@@ -503,15 +507,11 @@ fn bad_merges_exit_2_listing_every_problem_and_write_nothing() {
 #[test]
 fn a_sweep_crosses_designs_and_records_the_first_seed_of_each_cell() {
     let d = tmp("design");
-    let sweep = d.join("design.toml");
-    std::fs::write(
-        &sweep,
-        format!(
-            "scenario = {:?}\nseeds = [7]\n[axes]\n\"robot.r_mm, robot.R_mm, robot.L_mm\" = [[20, 38, 53], [23, 40, 50]]\n[set]\nduration_s = 0.5\n",
-            repo().join("scenarios/paper_assisted.toml").display().to_string()
-        ),
-    )
-    .unwrap();
+    let sweep = sweep_file(
+        &d,
+        "design",
+        "seeds = [7]\n[axes]\n\"robot.r_mm, robot.R_mm, robot.L_mm\" = [[20, 38, 53], [23, 40, 50]]\n[set]\nduration_s = 0.5\n",
+    );
     let out = d.join("out");
     let cache = d.join("cache");
     let o = cmd(&[

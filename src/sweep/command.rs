@@ -260,19 +260,28 @@ pub fn table(s: &super::summary::Summary) -> String {
         },
         None => "—".into(),
     };
+    let label = |c: &super::summary::CellSummary| {
+        if c.label.is_empty() {
+            "(one cell)".to_string()
+        } else {
+            c.label.clone()
+        }
+    };
+    let w = s
+        .cells
+        .iter()
+        .map(|c| label(c).chars().count())
+        .max()
+        .unwrap_or(4)
+        .max(4);
     let mut out = format!(
-        "{:<44} {:>5} {:>24} {:>24} {:>9} {:>8}\n",
-        "cell", "n", "depth mm [95% CI]", "combined mm [95% CI]", "crossings", "p95 max"
+        "{:<w$} {:>5} {:>24} {:>24} {:>9} {:>9}\n",
+        "cell", "n", "depth mm [95% CI]", "combined mm [95% CI]", "crossings", "p cross ≤"
     );
     for c in &s.cells {
-        let label = if c.label.is_empty() {
-            "(one cell)"
-        } else {
-            &c.label
-        };
         out.push_str(&format!(
-            "{:<44} {:>5} {:>24} {:>24} {:>9} {:>8}\n",
-            label,
+            "{:<w$} {:>5} {:>24} {:>24} {:>9} {:>9}\n",
+            label(c),
             c.ok,
             fig(c, "errors.depth_mm"),
             fig(c, "errors.combined_mm"),

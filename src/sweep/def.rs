@@ -301,7 +301,6 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         }
         Some(v) => problem("set", show(v), "a table of \"scenario.key\" = value"),
     }
-    drop(problem);
     let Some((scenario_file, base_text, base_table)) = base else {
         return Err(bad.error());
     };

@@ -90,6 +90,9 @@ fn at<'a>(m: &'a Manifest, c: &CellSummary) -> &'a [usize] {
     m.cells.get(c.index).map_or(&[], |ci| ci.at.as_slice())
 }
 
+/// A series of points: the other axes' positions, and (position on the axis, statistics).
+type Series<'a> = (Vec<usize>, Vec<(usize, &'a Stat)>);
+
 fn against_axis(
     path: &Path,
     m: &Manifest,
@@ -99,7 +102,8 @@ fn against_axis(
 ) -> anyhow::Result<()> {
     let k = m.axes[axis].values.len();
     // Series: one per combination of the other axes' values.
-    let mut series: Vec<(Vec<usize>, Vec<(usize, &Stat)>)> = Vec::new();
+    // (the other axes' positions, the points (position on this axis, statistics)).
+    let mut series: Vec<Series<'_>> = Vec::new();
     for c in &s.cells {
         let Some(st) = c.metrics.get(name) else {
             continue;

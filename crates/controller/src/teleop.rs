@@ -68,10 +68,10 @@ pub struct TeleopParams {
     /// T = 1 ms, K·T/2 + B = 5.5 N·s/m, just below the bench hand's 6 N·s/m (README; the arm's
     /// own friction adds margin). With the hand's 0.5 kg and 500 N/m the lateral mode then has a
     /// damping ratio (5 + 6)/(2·√(1500·0.5)) ≈ 0.2; more damping would need more physical
-    /// damping to stay provably passive. Measured in the bench (README, `benches/fixture_sweep.sh`):
-    /// stable on every seed up to K = 1000 N/m; from 2000 N/m on some seeds limit-cycle against
-    /// the torque limits, whatever B: the loop's lags (the sample, the velocity filter, the
-    /// capstans), more than the condition above, set the margin.
+    /// damping to stay provably passive. Measured in the bench (README, `sweeps/fixture_gains.toml`,
+    /// seeds 1–5): stable on every seed up to K = 2000 N/m with B ≤ 5; from K = 2000 N/m,
+    /// B = 10 on some seeds limit-cycle against the torque limits: the loop's lags (the sample,
+    /// the velocity filter, the capstans), more than the condition above, set the margin.
     pub fixture_damping_n_s_m: f64,
     /// Master force per newton of slave tool force. Default 1/scale (= 1/3 with the default
     /// scale): power-consistent scaling (master power (f/s)·v_m = slave power f·v_s), so the
