@@ -560,3 +560,58 @@ fn a_sweep_crosses_designs_and_records_the_first_seed_of_each_cell() {
     assert_ne!(m[0]["max_fk_error_mm"], m[1]["max_fk_error_mm"]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn ctrl_c_lets_the_running_runs_finish_and_exits_130() {
+    let d = tmp("ctrl-c");
+    let sweep = sweep_file(
+        &d,
+        "ctrl-c",
+        "seeds = 8\n[axes]\n\"tracker.rate_hz\" = [20, 250]\n[set]\nduration_s = 1.0\n",
+    );
+    let out = d.join("out");
+    let runs = out.join("runs.jsonl");
+    let child = cmd(&[
+        "sweep",
+        s(&sweep),
+        "--out",
+        s(&out),
+        "--jobs",
+        "2",
+        "--quiet",
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read(&runs).map_or(0, |b| b.len()) == 0
+        && t0.elapsed() < Duration::from_secs(120)
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let int = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(int.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    // Whole lines only, each run once, and fewer than all 16.
+    let done = runs_of(&runs);
+    let mut sorted = done.clone();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(sorted.len(), done.len(), "{done:?}");
+    assert!(!done.is_empty() && done.len() < 16, "{done:?}");
+    assert!(read(&runs).ends_with(b"\n"));
+    assert!(
+        !out.join("summary.json").exists(),
+        "no summary of an unfinished sweep"
+    );
+    ok(&["sweep", s(&sweep), "--out", s(&out), "--resume", "--quiet"]);
+    assert_eq!(runs_of(&runs), (0..16).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(&d);
+}
