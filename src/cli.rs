@@ -3,7 +3,7 @@
 use crate::analysis::handheld::{self as ha, WorkspaceModel};
 use crate::analysis::master::{self as ma, MasterIndexOptions};
 use crate::optimize::{self, DeSettings, GaSettings, OptResult};
-use crate::output::{ensure_parent, write_atomic, UserError};
+use crate::output::{ensure_parent, print_json, write_atomic, UserError};
 use crate::plot;
 use crate::reproduce::{self, ReproduceOptions};
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -399,13 +399,6 @@ fn warn_outside(names: &[&str], x: &[f64], bounds: &[(f64, f64)]) {
             );
         }
     }
-}
-
-fn print_json<T: Serialize>(v: &T) -> Result<(), UserError> {
-    let s = serde_json::to_string_pretty(v)
-        .map_err(|e| UserError::failure(format!("cannot encode JSON: {e}")))?;
-    crate::outln!("{s}");
-    Ok(())
 }
 
 fn analyze_handheld(a: &AnalyzeHandheld) -> Result<(), UserError> {

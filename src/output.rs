@@ -93,6 +93,14 @@ pub fn stdout(args: fmt::Arguments<'_>) {
     }
 }
 
+/// Prints `v` as pretty JSON on standard output (through [`stdout`]).
+pub fn print_json<T: serde::Serialize>(v: &T) -> Result<(), UserError> {
+    let s = serde_json::to_string_pretty(v)
+        .map_err(|e| UserError::failure(format!("cannot encode JSON: {e}")))?;
+    stdout(format_args!("{s}\n"));
+    Ok(())
+}
+
 /// `println!` through [`stdout`]: a closed pipe ends the process quietly.
 #[macro_export]
 macro_rules! outln {

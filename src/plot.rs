@@ -11,6 +11,7 @@
 
 use crate::optimize::OptResult;
 use anyhow::{bail, Context};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -88,6 +89,22 @@ where
             Err(e.context(format!("rendering {}", path.display())))
         }
     }
+}
+
+/// A chart with f64 axes on the bitmap backend.
+pub(crate) type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The legend of a chart's labelled series: a framed box in the upper right, text at `size`.
+pub(crate) fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, size: u32) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, size))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
 }
 
 /// Colours for successive series (dark enough for lines on white).
@@ -255,13 +272,7 @@ pub fn evolution_png(path: &Path, title: &str, results: &[&OptResult]) -> anyhow
                 });
         }
         if !results.is_empty() {
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 17))
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()?;
+            legend(&mut chart, 17)?;
         }
         Ok(())
     })

@@ -1,7 +1,7 @@
 //! `surgbench sweep FILE …` and `surgbench sweep merge DIR… --out DIR`.
 
 use super::exec::{self, Shard};
-use crate::output::UserError;
+use crate::output::{print_json, UserError};
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -205,7 +205,7 @@ pub fn run(
         plots: shard.is_none(),
     };
     let r = exec::run(&sw, &o)?;
-    if r.interrupted {
+    let Some(sum) = &r.summary else {
         eprintln!(
             "interrupted: {} of {} runs are in {}; `surgbench sweep {} --out {}{} --resume` continues",
             r.resumed + r.ran,
@@ -216,10 +216,9 @@ pub fn run(
             shard.map_or(String::new(), |s| format!(" --shard {}/{}", s.index, s.count)),
         );
         return Err(crate::run::interrupted_error());
-    }
-    let sum = super::summary::Summary::read(&r.dir)?;
+    };
     if a.json {
-        return print_json(&sum);
+        return print_json(sum);
     }
     crate::outln!(
         "sweep {}: {} runs ({} cells × {} seeds{}) in {:.1} s{}, {} diverged → {}",
@@ -240,14 +239,7 @@ pub fn run(
         sum.diverged,
         r.dir.display()
     );
-    crate::out!("{}", table(&sum));
-    Ok(())
-}
-
-fn print_json<T: serde::Serialize>(v: &T) -> Result<(), UserError> {
-    let s = serde_json::to_string_pretty(v)
-        .map_err(|e| UserError::failure(format!("cannot encode JSON: {e}")))?;
-    crate::outln!("{s}");
+    crate::out!("{}", table(sum));
     Ok(())
 }
 

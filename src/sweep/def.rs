@@ -190,7 +190,6 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
             );
         }
     }
-    let text_of = |k: &str| doc.get(k).and_then(|v| v.as_str()).map(str::to_string);
     let name = match doc.get("name") {
         None => file
             .file_stem()
@@ -204,11 +203,11 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         },
     };
     let description = match doc.get("description") {
-        Some(v) if !v.is_str() => {
+        None => String::new(),
+        Some(v) => v.as_str().map(str::to_string).unwrap_or_else(|| {
             problem("description", show(v), "a string");
             String::new()
-        }
-        _ => text_of("description").unwrap_or_default(),
+        }),
     };
     let seeds = seeds_of(doc.get("seeds"), &mut problem);
     // The base scenario, as a TOML table to set keys in.

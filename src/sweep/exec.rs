@@ -78,10 +78,10 @@ pub struct Outcome {
     pub ran: usize,
     /// Diverged runs among those run now.
     pub diverged: usize,
-    /// Stopped by Ctrl-C before the end.
-    pub interrupted: bool,
     /// Wall-clock time of the runs (s).
     pub wall_s: f64,
+    /// The summary written; none when Ctrl-C stopped the sweep before its end.
+    pub summary: Option<summary::Summary>,
 }
 
 /// The manifest of sweep `sw` (and shard).
@@ -280,19 +280,21 @@ pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
     if let Some(e) = fatal {
         return Err(e);
     }
-    let outcome = Outcome {
+    let interrupted = resumed + ran < range.len();
+    let summary = if interrupted {
+        None
+    } else {
+        Some(finish(&dir, &m, o.plots)?)
+    };
+    Ok(Outcome {
         dir: dir.clone(),
         runs: range.len(),
         resumed,
         ran,
         diverged,
-        interrupted: resumed + ran < range.len(),
         wall_s: started.elapsed().as_secs_f64(),
-    };
-    if !outcome.interrupted {
-        finish(&dir, &m, o.plots)?;
-    }
-    Ok(outcome)
+        summary,
+    })
 }
 
 /// Runs run `r` (compiling its cell's model if it is the first) and makes its line.
@@ -407,18 +409,24 @@ fn recover(path: &Path, m: &Manifest, done: &mut HashSet<usize>) -> Result<(), U
 /// A finished folder: its lines sorted by run, the summary, and the plots.
 pub fn finish(dir: &Path, m: &Manifest, plots: bool) -> Result<summary::Summary, UserError> {
     let path = dir.join(RUNS_FILE);
-    let s = scan(&path, 0, &m.sweep_hash)?;
-    let mut entries = s.entries;
+    let mut entries = scan(&path, 0, &m.sweep_hash)?.entries;
     entries.sort();
-    let files = [path.clone()];
-    write_lines(&files, &entries, &path)?;
-    // Offsets of the sorted file.
-    let mut offset = 0;
-    for e in &mut entries {
-        e.offset = offset;
-        offset += e.len;
-    }
-    let sum = summary::summarize(m, &files, &entries)?;
+    write_results(dir, m, &[path], &entries, plots)
+}
+
+/// Writes `dir/runs.jsonl` from the lines `entries` (sorted by run) of `files`, then the
+/// summary of manifest `m` and, with `plots`, the figures. `files` may include
+/// `dir/runs.jsonl` itself (it is replaced atomically).
+pub fn write_results(
+    dir: &Path,
+    m: &Manifest,
+    files: &[PathBuf],
+    entries: &[Entry],
+    plots: bool,
+) -> Result<summary::Summary, UserError> {
+    let path = dir.join(RUNS_FILE);
+    let sorted = write_lines(files, entries, &path)?;
+    let sum = summary::summarize(m, &[path], &sorted)?;
     summary::write(dir, &sum)?;
     if plots {
         super::plots::write_all(&dir.join("plots"), m, &sum)?;

@@ -127,8 +127,13 @@ pub fn scan(path: &Path, file: usize, hash: &str) -> Result<Scan, UserError> {
     }
 }
 
-/// Writes the lines `entries` (in the given order) of `files` to `out`, atomically.
-pub fn write_lines(files: &[PathBuf], entries: &[Entry], out: &Path) -> Result<(), UserError> {
+/// Writes the lines `entries` (in the given order) of `files` to `out`, atomically. Returns
+/// where they now sit in `out` (file 0).
+pub fn write_lines(
+    files: &[PathBuf],
+    entries: &[Entry],
+    out: &Path,
+) -> Result<Vec<Entry>, UserError> {
     let tmp = temp_path(out);
     let result = (|| -> std::io::Result<()> {
         let mut readers = files
@@ -151,7 +156,20 @@ pub fn write_lines(files: &[PathBuf], entries: &[Entry], out: &Path) -> Result<(
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         UserError::failure(format!("cannot write {}: {e}", out.display()))
-    })
+    })?;
+    let mut offset = 0;
+    Ok(entries
+        .iter()
+        .map(|e| {
+            let at = Entry {
+                file: 0,
+                offset,
+                ..*e
+            };
+            offset += e.len;
+            at
+        })
+        .collect())
 }
 
 /// Reads the line `e` of `files`.

@@ -3,7 +3,7 @@
 //! Shards of different sweeps, missing runs, runs in two shards and unfinished shards are
 //! reported together (exit code 2), and then nothing is written.
 
-use super::lines::{ranges, scan, write_lines, Entry, RUNS_FILE};
+use super::lines::{ranges, scan, Entry, RUNS_FILE};
 use super::summary::{self, Manifest};
 use crate::output::UserError;
 use std::path::{Path, PathBuf};
@@ -171,28 +171,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<Merged, UserEr
     m.shard = None;
     std::fs::create_dir_all(out)
         .map_err(|e| UserError::failure(format!("cannot create {}: {e}", out.display())))?;
-    let runs_out = out.join(RUNS_FILE);
-    write_lines(&files, &entries, &runs_out)?;
     m.write(out)?;
-    let mut offset = 0;
-    let sorted: Vec<Entry> = entries
-        .iter()
-        .map(|e| {
-            let s = Entry {
-                run: e.run,
-                file: 0,
-                offset,
-                len: e.len,
-            };
-            offset += e.len;
-            s
-        })
-        .collect();
-    let sum = summary::summarize(&m, &[runs_out], &sorted)?;
-    summary::write(out, &sum)?;
-    if plots {
-        super::plots::write_all(&out.join("plots"), &m, &sum)?;
-    }
+    let sum = super::exec::write_results(out, &m, &files, &entries, plots)?;
     let mut recordings = 0;
     for d in dirs {
         let Ok(rd) = std::fs::read_dir(d.join("rrd")) else {

@@ -4,7 +4,7 @@
 
 use super::summary::{CellSummary, Manifest, Stat, Summary};
 use crate::output::UserError;
-use crate::plot::{padded, render_atomic, tick_formatter, FONT, SERIES_COLORS};
+use crate::plot::{legend, padded, render_atomic, tick_formatter, FONT, SERIES_COLORS};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -85,6 +85,20 @@ fn value_label(m: &Manifest, a: usize, i: usize) -> String {
         .map_or(String::new(), |v| v.to_string())
 }
 
+/// Tick labels of an axis drawn as categories at 0, 1, …: the value's label at each whole
+/// position, nothing between.
+fn category_labels(m: &Manifest, axis: usize) -> impl Fn(&f64) -> String + '_ {
+    let k = m.axes[axis].values.len();
+    move |v: &f64| {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < k {
+            value_label(m, axis, i as usize)
+        } else {
+            String::new()
+        }
+    }
+}
+
 /// The cell's position on each axis.
 fn at<'a>(m: &'a Manifest, c: &CellSummary) -> &'a [usize] {
     m.cells.get(c.index).map_or(&[], |ci| ci.at.as_slice())
@@ -132,13 +146,6 @@ fn against_axis(
         }
     }
     let (y0, y1) = padded(lo, hi, 0.08);
-    let other_names: Vec<&str> = m
-        .axes
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != axis)
-        .map(|(_, a)| a.name.as_str())
-        .collect();
     let n = series.len();
     let title = format!("{} ({}): {name}", m.sweep, axis_desc(m, axis));
     render_atomic(path, (1100, 700), |root| {
@@ -149,14 +156,7 @@ fn against_axis(
             .y_label_area_size(90)
             .build_cartesian_2d(-0.5..(k as f64 - 0.5), y0..y1)?;
         let y_fmt = tick_formatter(y0, y1);
-        let x_fmt = |v: &f64| {
-            let i = v.round();
-            if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < k {
-                value_label(m, axis, i as usize)
-            } else {
-                String::new()
-            }
-        };
+        let x_fmt = category_labels(m, axis);
         chart
             .configure_mesh()
             .x_desc(m.axes[axis].name.as_str())
@@ -215,14 +215,8 @@ fn against_axis(
                 }
             }
         }
-        if !other_names.is_empty() || n > 0 {
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 15))
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()?;
+        if n > 0 {
+            legend(&mut chart, 15)?;
         }
         Ok(())
     })
@@ -285,17 +279,7 @@ fn heat_map(path: &Path, m: &Manifest, s: &Summary, name: &str) -> anyhow::Resul
             .x_label_area_size(55)
             .y_label_area_size(110)
             .build_cartesian_2d(-0.5..(kx as f64 - 0.5), -0.5..(ky as f64 - 0.5))?;
-        let lab = |a: usize, k: usize| {
-            move |v: &f64| {
-                let i = v.round();
-                if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < k {
-                    value_label(m, a, i as usize)
-                } else {
-                    String::new()
-                }
-            }
-        };
-        let (fx, fy) = (lab(0, kx), lab(1, ky));
+        let (fx, fy) = (category_labels(m, 0), category_labels(m, 1));
         chart
             .configure_mesh()
             .disable_mesh()

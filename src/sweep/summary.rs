@@ -248,17 +248,6 @@ pub struct Summary {
     pub cells: Vec<CellSummary>,
 }
 
-impl Summary {
-    /// Reads `dir/summary.json`.
-    pub fn read(dir: &Path) -> Result<Summary, UserError> {
-        let p = dir.join("summary.json");
-        let text = std::fs::read_to_string(&p)
-            .map_err(|e| UserError::failure(format!("cannot read {}: {e}", p.display())))?;
-        serde_json::from_str(&text)
-            .map_err(|e| UserError::failure(format!("{}: not a sweep summary: {e}", p.display())))
-    }
-}
-
 /// The metrics of a run's JSON, flattened to dotted names; booleans as 0 / 1, arrays by index;
 /// `teleop.unstable` = 1 when the loop went unstable. The seed is not a metric.
 pub fn flatten(v: &serde_json::Value) -> BTreeMap<String, f64> {
