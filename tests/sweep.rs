@@ -365,6 +365,11 @@ fn bad_sweep_files_exit_2_listing_every_problem_and_write_nothing() {
         &["must be an array of 3 values, one per linked key"],
     );
     rejects(
+        "linked-setting-arity",
+        "scenario = @SCENARIO@\n[set]\n\"robot.r_mm, robot.R_mm, robot.L_mm\" = [20, 38]\n",
+        &["set.\"robot.r_mm, robot.R_mm, robot.L_mm\" = [20, 38]: must be an array of 3 values"],
+    );
+    rejects(
         "rule-of-another-key",
         "scenario = @SCENARIO@\n[axes]\n\"servo.rate_hz\" = [1000, 2000]\n",
         &["axes.\"servo.rate_hz\"[1] = 2000: must be ≤ physics.rate_hz = 1000"],
@@ -613,5 +618,24 @@ fn ctrl_c_lets_the_running_runs_finish_and_exits_130() {
     );
     ok(&["sweep", s(&sweep), "--out", s(&out), "--resume", "--quiet"]);
     assert_eq!(runs_of(&runs), (0..16).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_fixed_geometry_in_set_names_the_robot_like_an_axis() {
+    let d = tmp("set-geometry");
+    let sweep = sweep_file(
+        &d,
+        "set-geometry",
+        "seeds = 2\n[axes]\n\"tracker.rate_hz\" = [20, 60]\n[set]\n\"robot.r_mm, robot.R_mm, robot.L_mm\" = [23, 40, 50]\n",
+    );
+    let o = cmd(&["sweep", s(&sweep), "--dry-run", "--json"])
+        .env("SURGBENCH_CACHE_DIR", d.join("cache"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m["set"]["robot.R_mm"], 40);
+    assert_eq!(m["cells"].as_array().unwrap().len(), 2);
     let _ = std::fs::remove_dir_all(&d);
 }

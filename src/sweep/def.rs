@@ -33,8 +33,8 @@ pub const MAX_RUNS: usize = 1_000_000;
 /// Scenario keys an axis may not set: the sweep's seeds replace `seed` and `repeats`, a sweep
 /// records with `--record-first`, and the name is the sweep's.
 const NOT_SWEPT: &[&str] = &["seed", "repeats", "record", "name"];
-/// The robot's geometry keys: setting any of them names the robot by geometry, so a cell drops
-/// the base scenario's `robot.urdf`.
+/// The robot's geometry keys: setting any of them (on an axis or in `[set]`) names the robot by
+/// geometry, so a cell drops the base scenario's `robot.urdf`.
 const GEOMETRY_KEYS: &[&str] = &["robot.r_mm", "robot.R_mm", "robot.L_mm"];
 
 /// One axis: one key, or linked keys that move together.
@@ -293,8 +293,19 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         Some(toml::Value::Table(t)) => {
             for (k, v) in t {
                 let at = format!("set.{k:?}");
-                for key in axis_keys(k, &keys, &at, &mut used, &mut problem) {
-                    set.push((key, v.clone()));
+                let ks = axis_keys(k, &keys, &at, &mut used, &mut problem);
+                if ks.len() < 2 {
+                    set.extend(ks.into_iter().map(|key| (key, v.clone())));
+                    continue;
+                }
+                // Linked keys, as on an axis: one value per key.
+                match v.as_array().filter(|a| a.len() == ks.len()) {
+                    Some(a) => set.extend(ks.into_iter().zip(a.iter().cloned())),
+                    None => problem(
+                        &at,
+                        show(v),
+                        &format!("an array of {} values, one per linked key", ks.len()),
+                    ),
                 }
             }
         }
@@ -321,8 +332,9 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         insert(&mut t, "seed", toml::Value::Integer(seeds[0] as i64));
         insert(&mut t, "repeats", toml::Value::Integer(1));
         t.remove("record");
-        let geometry = settings
+        let geometry = set
             .iter()
+            .chain(settings)
             .any(|(k, _)| GEOMETRY_KEYS.contains(&k.as_str()));
         if geometry {
             if let Some(toml::Value::Table(r)) = t.get_mut("robot") {
