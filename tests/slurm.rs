@@ -4,6 +4,8 @@
 //! after them, and the merged result must equal an unsharded run of the same sweep byte for
 //! byte. Skips with a note when Slurm is not installed (`.ci/run` installs slurm-wlm and munge).
 
+mod common;
+use common::{output_text, SHARD_VARS};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -13,21 +15,6 @@ const SHARDS: usize = 3;
 const THROTTLE: usize = 2;
 /// How long the array and the merge may take together.
 const TIMEOUT: Duration = Duration::from_secs(300);
-
-/// Variables through which a process could find itself inside a job array or an Indexed Job;
-/// removed so that neither the submission nor the unsharded run takes a shard from the
-/// environment the tests run in.
-const SHARD_VARS: &[&str] = &[
-    "SLURM_ARRAY_TASK_ID",
-    "SLURM_ARRAY_TASK_MIN",
-    "SLURM_ARRAY_TASK_COUNT",
-    "SLURM_ARRAY_JOB_ID",
-    "SLURM_JOB_ID",
-    "JOB_COMPLETION_INDEX",
-    "SURGBENCH_SHARDS",
-    "SURGBENCH_SWEEP_STAGE",
-    "SURGBENCH_SWEEP_SHARDS",
-];
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -39,15 +26,6 @@ fn installed(name: &str) -> bool {
     std::env::split_paths(&path)
         .chain(["/usr/sbin", "/sbin", "/usr/local/sbin"].map(PathBuf::from))
         .any(|d| d.join(name).is_file())
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "exit status: {}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn cluster_script(action: &str, dir: &Path) -> Output {
@@ -71,7 +49,7 @@ impl Drop for Cluster {
             eprintln!(
                 "slurm-cluster.sh stop {} failed:\n{}",
                 self.dir.display(),
-                text(&o)
+                output_text(&o)
             );
         }
         if std::thread::panicking() {
@@ -209,7 +187,7 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
     assert!(
         o.status.success(),
         "slurm-cluster.sh start failed:\n{}",
-        text(&o)
+        output_text(&o)
     );
     eprintln!(
         "slurm cluster started in {:.1} s",
@@ -245,14 +223,14 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
     assert!(
         o.status.success(),
         "sweep.sbatch did not submit:\n{}",
-        text(&o)
+        output_text(&o)
     );
     let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     let ids = stdout
         .lines()
         .rev()
         .find(|l| l.starts_with("array="))
-        .unwrap_or_else(|| panic!("no `array=… merge=…` line:\n{}", text(&o)));
+        .unwrap_or_else(|| panic!("no `array=… merge=…` line:\n{}", output_text(&o)));
     let id = |key: &str| -> String {
         ids.split_whitespace()
             .find_map(|w| w.strip_prefix(key))
@@ -344,7 +322,7 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
     assert!(
         o.status.success(),
         "the unsharded sweep failed:\n{}",
-        text(&o)
+        output_text(&o)
     );
 
     let runs = std::fs::read_to_string(out.join("runs.jsonl")).unwrap_or_default();

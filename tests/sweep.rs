@@ -2,22 +2,14 @@
 //! `kill -9` resumes without a duplicate or a lost run, and bad sweep files and bad merges exit
 //! with code 2, list every problem and write nothing.
 
+mod common;
+use common::{output_text, SHARD_VARS};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_surgbench");
 const SMALL: &str = "tests/sweeps/small.toml";
-
-/// Variables that would make a process take a shard from its environment.
-const SHARD_VARS: &[&str] = &[
-    "SLURM_ARRAY_TASK_ID",
-    "SLURM_ARRAY_TASK_MIN",
-    "SLURM_ARRAY_TASK_COUNT",
-    "SLURM_ARRAY_TASK_STEP",
-    "JOB_COMPLETION_INDEX",
-    "SURGBENCH_SHARDS",
-];
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -43,18 +35,9 @@ fn run(args: &[&str]) -> Output {
     cmd(args).output().expect("surgbench runs")
 }
 
-fn text(o: &Output) -> String {
-    format!(
-        "status {}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
 fn ok(args: &[&str]) -> Output {
     let o = run(args);
-    assert!(o.status.success(), "{args:?}: {}", text(&o));
+    assert!(o.status.success(), "{args:?}: {}", output_text(&o));
     o
 }
 
@@ -136,7 +119,7 @@ fn sharded_and_merged_equals_unsharded_byte_for_byte() {
         .env("SLURM_ARRAY_TASK_COUNT", "3")
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", output_text(&o));
     assert_eq!(
         read(&env_out.join("shard-1-of-3/runs.jsonl")),
         read(&d.join("split3/shard-1-of-3/runs.jsonl"))
@@ -153,7 +136,7 @@ fn sharded_and_merged_equals_unsharded_byte_for_byte() {
     .env("JOB_COMPLETION_INDEX", "2")
     .output()
     .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", output_text(&o));
     assert_eq!(
         read(&env_out.join("shard-2-of-3/runs.jsonl")),
         read(&d.join("split3/shard-2-of-3/runs.jsonl"))
@@ -223,7 +206,7 @@ fn a_sweep_killed_mid_run_resumes_without_duplicates_or_losses() {
     std::fs::write(&runs, bytes).unwrap();
     // Without --resume the folder is not overwritten.
     let o = run(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", output_text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
     let o = ok(&[
         "sweep",
@@ -238,7 +221,7 @@ fn a_sweep_killed_mid_run_resumes_without_duplicates_or_losses() {
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("resumed"),
         "{}",
-        text(&o)
+        output_text(&o)
     );
     assert_eq!(runs_of(&runs), (0..12).collect::<Vec<_>>());
     for f in ["runs.jsonl", "summary.json", "summary.csv"] {
@@ -262,11 +245,11 @@ fn a_sweep_killed_mid_run_resumes_without_duplicates_or_losses() {
     )
     .unwrap();
     let o = run(&["sweep", s(&other), "--out", s(&out), "--resume", "--quiet"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", output_text(&o));
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("another sweep"),
         "{}",
-        text(&o)
+        output_text(&o)
     );
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -287,7 +270,7 @@ fn rejects(name: &str, body: &str, expect: &[&str]) {
     std::fs::write(&f, &body).unwrap();
     let out = d.join("out");
     let o = run(&["sweep", s(&f), "--out", s(&out), "--quiet"]);
-    assert_eq!(o.status.code(), Some(2), "{name}: {}", text(&o));
+    assert_eq!(o.status.code(), Some(2), "{name}: {}", output_text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     for e in expect {
         assert!(err.contains(e), "{name}: {e:?} not in:\n{err}");
@@ -426,7 +409,7 @@ fn bad_merges_exit_2_listing_every_problem_and_write_nothing() {
         args.extend(["--out".to_string(), s(&to).to_string()]);
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = run(&a);
-        assert_eq!(o.status.code(), Some(2), "{name}: {}", text(&o));
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", output_text(&o));
         let err = String::from_utf8_lossy(&o.stderr);
         for e in expect {
             assert!(err.contains(e), "{name}: {e:?} not in:\n{err}");
@@ -530,7 +513,7 @@ fn a_sweep_crosses_designs_and_records_the_first_seed_of_each_cell() {
     .env("SURGBENCH_CACHE_DIR", &cache)
     .output()
     .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", output_text(&o));
     for c in 0..2 {
         let rrd = out.join(format!("rrd/cell-{c:04}.rrd"));
         assert!(read(&rrd).len() > 1000, "{}", rrd.display());
@@ -633,7 +616,7 @@ fn a_fixed_geometry_in_set_names_the_robot_like_an_axis() {
         .env("SURGBENCH_CACHE_DIR", d.join("cache"))
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(o.status.success(), "{}", output_text(&o));
     let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(m["set"]["robot.R_mm"], 40);
     assert_eq!(m["cells"].as_array().unwrap().len(), 2);

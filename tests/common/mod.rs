@@ -34,3 +34,30 @@ pub fn run(s: &LoadedScenario) -> ScenarioResult {
 pub fn master_file() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models/master/master.urdf")
 }
+
+/// Variables through which a process could find itself inside a Slurm job array or a
+/// Kubernetes Indexed Job (the ones `surgbench sweep` reads, and the ones
+/// `deploy/slurm/sweep.sbatch` reads): removed from the tests' commands, so that no command
+/// takes a shard from the environment the tests run in.
+pub const SHARD_VARS: &[&str] = &[
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_STEP",
+    "SLURM_ARRAY_JOB_ID",
+    "SLURM_JOB_ID",
+    "JOB_COMPLETION_INDEX",
+    "SURGBENCH_SHARDS",
+    "SURGBENCH_SWEEP_STAGE",
+    "SURGBENCH_SWEEP_SHARDS",
+];
+
+/// A finished command's status, stdout and stderr, for a failure message.
+pub fn output_text(o: &std::process::Output) -> String {
+    format!(
+        "exit status: {}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
