@@ -854,16 +854,37 @@ struct RunArgs {
     /// of every repetition (the run must stop with exit code 3).
     #[arg(long, hide = true)]
     inject_nan_step: Option<usize>,
+    /// Run in this world instead of the scenario's `world`: `ideal` turns every error source
+    /// off (the exact robot, an unbiased tracker, exact registration, one operator).
+    #[arg(long, value_enum)]
+    world: Option<WorldArg>,
+}
+
+/// `--world`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum WorldArg {
+    /// Every error source at its scenario value.
+    AsBuilt,
+    /// Every error source off.
+    Ideal,
 }
 
 fn run_run(a: &RunArgs) -> Result<(), UserError> {
     // Load and validate every file before running any, so a typo in the last file does not
     // cost the runs of the first.
-    let loaded: Vec<_> = a
+    let mut loaded: Vec<_> = a
         .files
         .iter()
         .map(|f| crate::scenario::load(f))
         .collect::<Result<_, _>>()?;
+    if let Some(w) = a.world {
+        for s in &mut loaded {
+            s.scenario.world = match w {
+                WorldArg::AsBuilt => crate::sources::WorldKind::AsBuilt,
+                WorldArg::Ideal => crate::sources::WorldKind::Ideal,
+            };
+        }
+    }
     for s in &loaded {
         crate::scenario::check_overrides(s, a.seed, a.repeats)?;
     }

@@ -39,6 +39,17 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
             r.safety_crossings,
             loop_um
         );
+        if let Some(t) = &r.as_tracked {
+            let _ = writeln!(
+                out,
+                "{:<24} {:>7}  {:>15}  {:>15}  {:>15}",
+                "  as tracked",
+                r.runs.len(),
+                t.depth_mm.to_string(),
+                t.horizontal_mm.to_string(),
+                t.combined_mm.to_string(),
+            );
+        }
     }
     let _ = writeln!(
         out,
@@ -51,7 +62,9 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
     );
     let _ = writeln!(
         out,
-        "(mean ± sd over repetitions of each repetition's mean distance to the path; the paper's \
+        "(mean ± sd over repetitions of each repetition's mean distance to the path: the true \
+         burr against the line drawn on the block; \"as tracked\": as the paper measured, the \
+         tracker's 20 Hz record of the burr against the path the probe registered. The paper's \
          assisted figures are what the bench predicts, never a calibration target)"
     );
     for r in results {

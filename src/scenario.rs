@@ -34,9 +34,18 @@ pub struct Scenario {
     /// Write a rerun recording here (relative to the working directory), if set.
     #[serde(default)]
     pub record: Option<PathBuf>,
+    /// The world: every error source on (`as_built`, the default) or off (`ideal`).
+    #[serde(default)]
+    pub world: crate::sources::WorldKind,
     /// The robot.
     #[serde(default)]
     pub robot: RobotSection,
+    /// The robot as built: its unit's deviations, play and compliance.
+    #[serde(default)]
+    pub unit: crate::sources::UnitSection,
+    /// The pivot calibration's and the probe registration's errors.
+    #[serde(default)]
+    pub registration: crate::sources::RegistrationSection,
     /// The control law.
     pub controller: ControllerSection,
     /// The slider drives.
@@ -157,6 +166,10 @@ pub struct RobotSection {
     /// Burr diameter (mm); the paper's grinder takes a spherical burr, 3 mm by default.
     #[serde(default = "default_burr")]
     pub burr_diameter_mm: f64,
+    /// The unit's identified kinematics (`surgbench experiment calibration --out FILE`): the
+    /// controller's IK uses them instead of the nominal geometry.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
 }
 
 fn default_burr() -> f64 {
@@ -171,6 +184,7 @@ impl Default for RobotSection {
             big_r_mm: None,
             l_mm: None,
             burr_diameter_mm: default_burr(),
+            calibration: None,
         }
     }
 }
@@ -343,6 +357,8 @@ pub struct LoadedScenario {
     pub master_urdf_path: Option<PathBuf>,
     /// The hand trajectory to replay, loaded.
     pub hand_replay: Option<crate::disturbance::Replay>,
+    /// The unit's identified kinematics (`robot.calibration`), loaded.
+    pub calibration: Option<controller::asbuilt::AsBuilt>,
 }
 
 /// Largest scenario file read (bytes): a scenario is a page of TOML; the bound keeps
@@ -376,6 +392,7 @@ pub const KEYS: &[Key] = &[
     ROBOT_BIG_R,
     ROBOT_L,
     BURR,
+    ROBOT_CALIBRATION,
     KIND,
     WORKSPACE,
     MAX_RATE,
@@ -450,6 +467,13 @@ const HAND_REPLAY: Key = Key::other(
     "a CSV `t_s,x_mm,y_mm,z_mm` of at most 64 MiB; every row is checked at load",
 )
 .rule("not with teleoperation");
+const ROBOT_CALIBRATION: Key = Key::other(
+    "robot.calibration",
+    "(none)",
+    Kind::File,
+    "a unit's identified kinematics (`surgbench experiment calibration --out FILE`), checked at load",
+)
+.rule("its nominal geometry equals the robot's");
 const ROBOT_URDF: Key = Key::other(
     "robot.urdf",
     "(none)",
@@ -965,6 +989,8 @@ impl Scenario {
                 p.num(&TELEOP_FORCE_SCALE, f);
             }
         }
+        p.0.extend(self.unit.problems().0);
+        p.0.extend(self.registration.problems().0);
         p.0.extend(self.operator.problems().0);
         p.0.extend(self.hand.problems().0);
         p.0.extend(self.tracker.problems().0);
@@ -1072,8 +1098,9 @@ pub fn param_error(file: &Path, _section: &str, e: &crate::disturbance::ParamErr
 /// Every key of a scenario file, in the order of the documentation: the top level, then each
 /// section.
 pub fn all_keys() -> Vec<&'static Key> {
-    let sections: [&'static [Key]; 8] = [
+    let sections: [&'static [Key]; 9] = [
         KEYS,
+        crate::sources::KEYS,
         crate::disturbance::operator::KEYS,
         crate::disturbance::operator::HAND_KEYS,
         crate::sensors::tracker::KEYS,
@@ -1277,6 +1304,28 @@ pub fn parse_table(
         }
         _ => None,
     };
+    let calibration = match &scenario.robot.calibration {
+        Some(c) if ok(ROBOT_CALIBRATION.key) => {
+            let path = dir.join(c);
+            let nominal = match (&geometry, problems.is_empty()) {
+                (Some(g), _) => Some(*g),
+                (None, true) => crate::models::handheld_geometry_of(&urdf_path).ok(),
+                (None, false) => None,
+            };
+            match crate::experiment::calibration::read_calibration(&path, nominal.as_ref()) {
+                Ok(k) => Some(k),
+                Err(why) => {
+                    problems.push(file_problem(
+                        ROBOT_CALIBRATION.key,
+                        c,
+                        format!("a calibration file of this robot: {why}"),
+                    ));
+                    None
+                }
+            }
+        }
+        _ => None,
+    };
     if !problems.is_empty() {
         return Err(problems);
     }
@@ -1288,6 +1337,7 @@ pub fn parse_table(
         bone_mesh_path,
         master_urdf_path,
         hand_replay,
+        calibration,
     };
     if let Some(g) = &master_geometry {
         let sc = &loaded.scenario;

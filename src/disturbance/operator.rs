@@ -119,6 +119,39 @@ pub struct OperatorParams {
     /// Depth m of the amplitude modulation: each component's amplitude is
     /// A·(1 + m·sin(2π f_e t + φ_e)), 0 ≤ m ≤ 1. Default 0.5: a model choice.
     pub tremor_envelope_depth: f64,
+    /// Log-sd of the tremor RMS between trials: each trial's RMS is `tremor_rms_m` · e^(σZ).
+    /// Default 0.489 = ln(250/50) / (2 · 1.645): SPEC §6's 50–250 µm read as the 90 % range of
+    /// a log-normal (an upper figure: it spans operators as well as one operator's trials).
+    pub tremor_trial_log_sd: f64,
+    /// Log-sd of the drift RMS between trials (every axis by one factor e^(σZ)). Default 0.3:
+    /// no figure; a prior (0–0.5) that `surgbench predict` samples.
+    pub drift_trial_log_sd: f64,
+}
+
+impl OperatorParams {
+    /// One trial's operator: the tremor and drift RMS scaled by their log-normal trial factors,
+    /// drawn from `seed`'s stream.
+    pub fn for_trial(&self, seed: u64) -> OperatorParams {
+        if self.tremor_trial_log_sd == 0.0 && self.drift_trial_log_sd == 0.0 {
+            return self.clone();
+        }
+        let mut rng = <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed);
+        let mut gauss = crate::disturbance::Gaussian::default();
+        let zt = gauss.sample(&mut rng);
+        let zd = gauss.sample(&mut rng);
+        let mut p = self.clone();
+        p.tremor_rms_m *= (self.tremor_trial_log_sd * zt).exp();
+        let k = (self.drift_trial_log_sd * zd).exp();
+        for d in &mut p.drift_rms_m {
+            *d *= k;
+        }
+        // The trial's operator stays within the model's ranges.
+        p.tremor_rms_m = p.tremor_rms_m.min(1e-3);
+        for d in &mut p.drift_rms_m {
+            *d = d.min(1e-2);
+        }
+        p
+    }
 }
 
 impl Default for OperatorParams {
@@ -136,6 +169,8 @@ impl Default for OperatorParams {
             correction_duration_s: 0.3,
             tremor_components: 12,
             tremor_rms_m: 100e-6,
+            tremor_trial_log_sd: 0.489,
+            drift_trial_log_sd: 0.3,
             tremor_band_hz: [6.0, 12.0],
             tremor_envelope_hz: [0.5, 1.0],
             tremor_envelope_depth: 0.5,
@@ -160,7 +195,26 @@ pub const KEYS: &[Key] = &[
     TREMOR_BAND,
     TREMOR_ENVELOPE,
     TREMOR_ENVELOPE_DEPTH,
+    TREMOR_TRIAL,
+    DRIFT_TRIAL,
 ];
+
+const TREMOR_TRIAL: Key = Key::number(
+    "operator.tremor_trial_log_sd",
+    "",
+    "0.489",
+    closed(0.0),
+    closed(1.5),
+    "SPEC §6's 50–250 µm as a 90 % range; 1.5 puts 5 % of trials beyond 12× the median",
+);
+const DRIFT_TRIAL: Key = Key::number(
+    "operator.drift_trial_log_sd",
+    "",
+    "0.3",
+    closed(0.0),
+    closed(1.5),
+    "no figure (prior 0–0.5); 1.5 lets one trial drift 12× another",
+);
 
 const SPEED: Key = Key::number(
     "operator.speed_m_s",
@@ -321,6 +375,8 @@ impl OperatorParams {
         check_band(&mut p, &TREMOR_BAND, self.tremor_band_hz);
         check_band(&mut p, &TREMOR_ENVELOPE, self.tremor_envelope_hz);
         p.num(&TREMOR_ENVELOPE_DEPTH, self.tremor_envelope_depth);
+        p.num(&TREMOR_TRIAL, self.tremor_trial_log_sd);
+        p.num(&DRIFT_TRIAL, self.drift_trial_log_sd);
         p
     }
 

@@ -46,23 +46,52 @@ pub fn cached_handheld_model(g: &HandheldGeometry) -> Result<PathBuf, ModelError
 pub fn cached_handheld_model_in(root: &Path, g: &HandheldGeometry) -> Result<PathBuf, ModelError> {
     g.validate()
         .map_err(|e| ModelError::Geometry(format!("handheld: {e}")))?;
-    let urdf = handheld_urdf(g);
-    let meshes = handheld_meshes(g);
+    let name = format!(
+        "handheld-r{}-R{}-L{}",
+        g.r_m * 1e3,
+        g.big_r_m * 1e3,
+        g.l_m * 1e3
+    );
+    cached_files_in(root, &name, &handheld_urdf(g), &handheld_meshes(g))
+}
+
+/// One unit of the handheld robot as built, generated into the cache folder (named by its
+/// geometry, `unit_name` and a hash of its bytes) unless it is there already.
+pub fn cached_unit_model(
+    b: &crate::sources::unit::BuiltGeometry,
+    unit_name: &str,
+) -> Result<PathBuf, ModelError> {
+    let g = &b.nominal;
+    g.validate()
+        .map_err(|e| ModelError::Geometry(format!("handheld: {e}")))?;
+    let (urdf, meshes) =
+        super::handheld::handheld_as_built(b, unit_name).map_err(ModelError::Geometry)?;
+    let name = format!(
+        "handheld-r{}-R{}-L{}-{unit_name}",
+        g.r_m * 1e3,
+        g.big_r_m * 1e3,
+        g.l_m * 1e3
+    );
+    cached_files_in(&cache_dir().join("models"), &name, &urdf, &meshes)
+}
+
+/// Writes `urdf` and `meshes` into `root/NAME-HASH/` (HASH of every byte) unless that folder is
+/// there already, atomically (a temporary folder renamed into place). Returns the URDF's path.
+fn cached_files_in(
+    root: &Path,
+    name: &str,
+    urdf: &str,
+    meshes: &[super::files::MeshFile],
+) -> Result<PathBuf, ModelError> {
     let mut h = Sha256::new();
     h.update(urdf.as_bytes());
-    for m in &meshes {
+    for m in meshes {
         h.update(m.path.as_bytes());
         h.update(&m.bytes);
     }
     let digest = h.finalize();
     let hex: String = digest[..6].iter().map(|b| format!("{b:02x}")).collect();
-    let name = format!(
-        "handheld-r{}-R{}-L{}-{hex}",
-        g.r_m * 1e3,
-        g.big_r_m * 1e3,
-        g.l_m * 1e3
-    );
-    let dir = root.join(name);
+    let dir = root.join(format!("{name}-{hex}"));
     let file = dir.join("handheld.urdf");
     if file.is_file() {
         return Ok(file);
@@ -76,7 +105,7 @@ pub fn cached_handheld_model_in(root: &Path, g: &HandheldGeometry) -> Result<Pat
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());
     let tmp = root.join(format!(".tmp-{}-{nanos}", std::process::id()));
-    let written = write_files(&tmp, "handheld.urdf", &urdf, &meshes);
+    let written = write_files(&tmp, "handheld.urdf", urdf, meshes);
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(e);

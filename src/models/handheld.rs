@@ -21,6 +21,7 @@ use super::solids::Solid;
 use super::xml::{
     exact, loop_joint_elem, num, spherical_elem, JointKind, JointSpec, LinkSpec, RobotSpec,
 };
+use crate::sources::unit::BuiltGeometry;
 use controller::handheld::{alpha, n_a, HandheldGeometry};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
@@ -174,6 +175,98 @@ impl Home {
     }
 }
 
+/// Where the URDF puts every joint: the nominal layout (the exact expressions the shipped
+/// model was written with) or a unit as built ([`crate::sources::unit::BuiltGeometry`]), both at
+/// q_enc = 0 with every loop closed.
+struct Layout {
+    /// Per limb: the slider joint's origin and rpy in the base frame.
+    slider: [(Vector3<f64>, Vector3<f64>); 3],
+    /// Per limb and side (a, b): the link's base-side ball centre in the slider frame.
+    ball: [[Vector3<f64>; 2]; 3],
+    /// Per limb: the links' rpy in the slider frame (z along the link).
+    link_rpy: [Vector3<f64>; 3],
+    /// Per limb: the links' length, ball centre to ball centre.
+    link_len: [f64; 3],
+    /// The platform joint's rpy in link_1a's frame.
+    platform_rpy: Vector3<f64>,
+    /// Per limb and side: the platform-side ball centre in the platform frame and the link's
+    /// rpy there (the loop joints' child frames).
+    platform_ball: [[(Vector3<f64>, Vector3<f64>); 2]; 3],
+    /// The tool frame (platform centre) in the platform frame.
+    tool_xyz: Vector3<f64>,
+    /// The burr centre in the tool frame.
+    burr_xyz: Vector3<f64>,
+}
+
+impl Layout {
+    fn nominal(g: &HandheldGeometry) -> Layout {
+        let h = Home::new(g);
+        let half = 0.5 * g.link_spacing_m;
+        let c = Vector3::new(0.0, 0.0, h.s0);
+        Layout {
+            slider: std::array::from_fn(|i| {
+                let a = alpha(i);
+                (
+                    Vector3::new(g.big_r_m * a.cos(), g.big_r_m * a.sin(), 0.0),
+                    Vector3::new(0.0, 0.0, a),
+                )
+            }),
+            // n_a,i is the slider frame's −y axis.
+            ball: [0, 1, 2].map(|_| SIDES.map(|(_, sign)| Vector3::new(0.0, -sign * half, 0.0))),
+            link_rpy: [Vector3::new(0.0, h.theta, 0.0); 3],
+            link_len: [g.l_m; 3],
+            platform_rpy: Vector3::new(0.0, -h.theta, 0.0),
+            platform_ball: std::array::from_fn(|i| {
+                SIDES.map(|(_, sign)| {
+                    let ball = a_point(g, i, h.s0) + n_a(i) * (sign * half) - h.p0;
+                    (
+                        Vector3::new(ball.x, ball.y, 0.0),
+                        Vector3::new(0.0, h.theta, alpha(i)),
+                    )
+                })
+            }),
+            tool_xyz: c - h.p0,
+            burr_xyz: Vector3::new(0.0, 0.0, g.e_m),
+        }
+    }
+
+    /// The layout of a unit as built: the assembly solved with its true kinematics at q_enc = 0.
+    fn built(b: &BuiltGeometry) -> Result<Layout, String> {
+        let g = &b.nominal;
+        let half = 0.5 * g.link_spacing_m;
+        let kin = b.kinematics();
+        let p0 = kin
+            .fk(&Vector3::zeros())
+            .map_err(|e| format!("the unit as built does not assemble at q = 0: {e}"))?;
+        let centre = p0 - b.burr_offset();
+        let rpy = |q: UnitQuaternion<f64>| {
+            let (r, p, y) = q.euler_angles();
+            Vector3::new(r, p, y)
+        };
+        let rs: [UnitQuaternion<f64>; 3] = std::array::from_fn(|i| b.slider_rotation(i));
+        let a_pt: [Vector3<f64>; 3] = std::array::from_fn(|i| centre + b.platform_point(i));
+        let rl: [UnitQuaternion<f64>; 3] = std::array::from_fn(|i| {
+            let dir = (a_pt[i] - b.slider_point(i)).normalize();
+            BuiltGeometry::rotation_to(&(rs[i].inverse() * dir))
+        });
+        let frame0 = a_pt[0] + n_a(0) * half;
+        Ok(Layout {
+            slider: std::array::from_fn(|i| (b.slider_point(i), rpy(rs[i]))),
+            ball: std::array::from_fn(|i| {
+                SIDES.map(|(_, sign)| rs[i].inverse() * (n_a(i) * (sign * half)))
+            }),
+            link_rpy: std::array::from_fn(|i| rpy(rl[i])),
+            link_len: std::array::from_fn(|i| b.link_length(i)),
+            platform_rpy: rpy((rs[0] * rl[0]).inverse()),
+            platform_ball: std::array::from_fn(|i| {
+                SIDES.map(|(_, sign)| (a_pt[i] + n_a(i) * (sign * half) - frame0, rpy(rs[i] * rl[i])))
+            }),
+            tool_xyz: centre - frame0,
+            burr_xyz: b.burr_offset(),
+        })
+    }
+}
+
 /// A_i at home: [r cos α_i, r sin α_i, s₀].
 fn a_point(g: &HandheldGeometry, i: usize, s0: f64) -> Vector3<f64> {
     let a = alpha(i);
@@ -187,8 +280,7 @@ fn mm(v: f64) -> String {
     num(v * 1e3)
 }
 
-fn spec(g: &HandheldGeometry) -> RobotSpec {
-    let h = Home::new(g);
+fn spec(g: &HandheldGeometry, layout: &Layout, unit_header: Option<String>) -> RobotSpec {
     let m = HANDHELD_MASSES;
     let half = 0.5 * g.link_spacing_m;
     let z = Vector3::zeros;
@@ -277,8 +369,8 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
             kind: JointKind::Prismatic,
             parent: "base".into(),
             child: slider.clone(),
-            xyz: Vector3::new(g.big_r_m * a.cos(), g.big_r_m * a.sin(), 0.0),
-            rpy: Vector3::new(0.0, 0.0, a),
+            xyz: layout.slider[i].0,
+            rpy: layout.slider[i].1,
             axis: Vector3::z(),
             limit: Some([
                 0.0,
@@ -287,7 +379,7 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
                 drive.max_speed_m_s(),
             ]),
         });
-        for (side, sign) in SIDES {
+        for (k, (side, sign)) in SIDES.into_iter().enumerate() {
             let link = format!("link_{}{side}", i + 1);
             links.push(LinkSpec {
                 name: link.clone(),
@@ -315,17 +407,15 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
                     JointKind::Floating,
                     &slider,
                     &link,
-                    // n_a,i is the slider frame's −y axis.
-                    Vector3::new(0.0, -sign * half, 0.0),
-                    Vector3::new(0.0, h.theta, 0.0),
+                    layout.ball[i][k],
+                    layout.link_rpy[i],
                 )
             });
         }
     }
 
     // Platform, hanging off link_1a's far ball joint, axes parallel to the base's.
-    let c = Vector3::new(0.0, 0.0, h.s0);
-    let tool_xyz = c - h.p0;
+    let tool_xyz = layout.tool_xyz;
     links.push(LinkSpec {
         name: "platform".into(),
         comment: format!(
@@ -353,8 +443,8 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
             JointKind::Floating,
             "link_1a",
             "platform",
-            Vector3::new(0.0, 0.0, g.l_m),
-            Vector3::new(0.0, -h.theta, 0.0),
+            Vector3::new(0.0, 0.0, layout.link_len[0]),
+            layout.platform_rpy,
         )
     });
 
@@ -417,7 +507,7 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
         JointKind::Fixed,
         "tool",
         "burr",
-        Vector3::new(0.0, 0.0, e),
+        layout.burr_xyz,
         z(),
     ));
 
@@ -443,20 +533,20 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
         "<!-- the other five link-platform ball joints close the parallelogram loops -->".into(),
     );
     for i in 0..3 {
-        for (side, sign) in SIDES {
+        for (k, (side, _)) in SIDES.into_iter().enumerate() {
             if i == 0 && side == 'a' {
                 continue;
             }
-            let ball = a_point(g, i, h.s0) + n_a(i) * (sign * half) - h.p0;
+            let (ball, rpy) = &layout.platform_ball[i][k];
             ext.push(loop_joint_elem(
                 &format!("platform_ball_{}{side}", i + 1),
                 "spherical",
                 &format!("link_{}{side}", i + 1),
                 "platform",
-                &Vector3::new(0.0, 0.0, g.l_m),
+                &Vector3::new(0.0, 0.0, layout.link_len[i]),
                 &z(),
-                &Vector3::new(ball.x, ball.y, 0.0),
-                &Vector3::new(0.0, h.theta, alpha(i)),
+                ball,
+                rpy,
                 &Vector3::z(),
             ));
         }
@@ -487,9 +577,7 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
         ));
     }
 
-    RobotSpec {
-        name: "surgbench_handheld".into(),
-        header: vec![
+    let mut header = vec![
             "Handheld laminae-grinding robot H: 3-P[2-SS] parallel mechanism + passive 3-RRR+C (SPEC.md section 2)".into(),
             format!(
                 "Generated by the command: surgbench model handheld, with r = {}, R = {}, L = {} (mm). Do not edit: regenerate (models/README.md).",
@@ -508,7 +596,11 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
             ),
             "Frame of link base = the paper's O-xyz: z along the slider motion, from the platform towards the tool; x towards limb 1.".into(),
             "Home configuration of the file: every slider at q = 0, platform centred (x = y = 0); every loop closes there.".into(),
-        ],
+        ];
+    header.extend(unit_header);
+    RobotSpec {
+        name: "surgbench_handheld".into(),
+        header,
         links,
         joints,
         extensions: ext,
@@ -522,12 +614,24 @@ fn spec(g: &HandheldGeometry) -> RobotSpec {
 /// If a length of `g` is not finite. Validate first ([`HandheldGeometry::validate`]);
 /// [`write_handheld_model`] does.
 pub fn handheld_urdf(g: &HandheldGeometry) -> String {
-    spec(g).render()
+    spec(g, &Layout::nominal(g), None).render()
+}
+
+/// The URDF text and meshes of one unit as built (`[unit]`): its joints where the unit's parts
+/// put them, every loop closed at q_enc = 0; the `surgbench:geometry` it records is the nominal
+/// one it was made to (what the controller assumes). `what` describes the unit in the header.
+pub fn handheld_as_built(b: &BuiltGeometry, what: &str) -> Result<(String, Vec<MeshFile>), String> {
+    let s = spec(
+        &b.nominal,
+        &Layout::built(b)?,
+        Some(format!("As built: {what}; the joint origins hold the unit's deviations.")),
+    );
+    Ok((s.render(), s.meshes()))
 }
 
 /// The mesh files [`handheld_urdf`] references (binary STL, metres, link-frame coordinates).
 pub fn handheld_meshes(g: &HandheldGeometry) -> Vec<MeshFile> {
-    spec(g).meshes()
+    spec(g, &Layout::nominal(g), None).meshes()
 }
 
 /// Validates `g` and writes `dir/handheld.urdf` and `dir/meshes/*.stl`, each file atomically.
@@ -535,7 +639,7 @@ pub fn handheld_meshes(g: &HandheldGeometry) -> Vec<MeshFile> {
 pub fn write_handheld_model(dir: &Path, g: &HandheldGeometry) -> Result<Vec<PathBuf>, ModelError> {
     g.validate()
         .map_err(|e| ModelError::Geometry(format!("handheld: {e}")))?;
-    let s = spec(g);
+    let s = spec(g, &Layout::nominal(g), None);
     write_files(dir, "handheld.urdf", &s.render(), &s.meshes())
 }
 
@@ -566,7 +670,8 @@ mod tests {
     #[test]
     fn masses_sum_to_the_prototype() {
         assert!((HANDHELD_MASSES.total() - HANDHELD_TOTAL_MASS_KG).abs() < 1e-12);
-        let s = spec(&HandheldGeometry::paper_optimum());
+        let g = HandheldGeometry::paper_optimum();
+        let s = spec(&g, &Layout::nominal(&g), None);
         let sum: f64 = s.links.iter().map(|l| l.mass).sum();
         assert!((sum - HANDHELD_TOTAL_MASS_KG).abs() < 1e-12, "{sum}");
     }
@@ -590,7 +695,7 @@ mod tests {
     #[test]
     fn burr_of_the_spec_is_at_the_forward_kinematics() {
         let g = HandheldGeometry::paper_initial();
-        let s = spec(&g);
+        let s = spec(&g, &Layout::nominal(&g), None);
         let j = |n: &str| s.joints.iter().find(|j| j.name == n).unwrap();
         let chain = [
             j("slider_1_joint"),

@@ -6,7 +6,9 @@ use super::model::{Mode, Model};
 use super::observe::Tick;
 use crate::output::UserError;
 use crate::scenario::ControllerKind;
-use controller::fixture::{Controller, Inputs, Locked, TrackerMeasurement, VirtualFixture};
+use controller::fixture::{
+    Controller, Inputs, Locked, PlannedPath, ToolModel, TrackerMeasurement, VirtualFixture,
+};
 use controller::gravity::GravityModel;
 use controller::teleop::{TeleopInputs, TeleopOutputs, Teleoperation};
 use nalgebra::{Isometry3, Vector3};
@@ -57,17 +59,20 @@ pub enum Control {
 }
 
 impl Control {
-    /// The handheld law of `model` (a handheld model).
-    pub fn handheld(model: &Model) -> Control {
+    /// The handheld law of `model` (a handheld model), following `path` (the path as
+    /// registered, bone-marker frame) with the tool it believes in.
+    pub fn handheld(model: &Model, path: PlannedPath, tool: ToolModel) -> Control {
         let Mode::Handheld(kind) = model.mode else {
             unreachable!("a handheld law for a handheld model")
         };
-        let (g, path, limits) = (&model.geometry, model.path, model.limits);
+        let (g, limits) = (&model.geometry, model.limits);
         Control::Handheld(match kind {
             ControllerKind::Locked => Box::new(Locked::new(g)),
-            ControllerKind::VirtualFixture => Box::new(VirtualFixture::new(g, path, limits, false)),
+            ControllerKind::VirtualFixture => {
+                Box::new(VirtualFixture::new(g, path, limits, false).with_tool(tool))
+            }
             ControllerKind::VirtualFixtureFeedForward => {
-                Box::new(VirtualFixture::new(g, path, limits, true))
+                Box::new(VirtualFixture::new(g, path, limits, true).with_tool(tool))
             }
             ControllerKind::Teleoperation => unreachable!("a teleoperated model has Mode::Teleop"),
         })

@@ -43,6 +43,7 @@ pub use crate::scenario::{planned_path, task_frame};
 pub use model::{Model, Seeds, POSITIONING_S};
 pub use observe::{
     Frame, MasterFrame, Observer, RunResult, Samples, ScenarioResult, TeleopMetrics, Tick,
+    TrackedSummary,
 };
 pub use options::{
     diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,
@@ -90,6 +91,22 @@ pub fn run_scenario(
     Ok(summary(model, runs))
 }
 
+/// The tracked errors' summary, when every repetition has them.
+fn tracked_summary(runs: &[RunResult]) -> Option<observe::TrackedSummary> {
+    let t: Vec<&crate::metrics::PathErrors> = runs
+        .iter()
+        .map(|r| r.errors_as_tracked.as_ref())
+        .collect::<Option<_>>()?;
+    let pick = |f: fn(&crate::metrics::PathErrors) -> f64| -> MeanSd {
+        MeanSd::of(&t.iter().map(|e| f(e)).collect::<Vec<_>>())
+    };
+    Some(observe::TrackedSummary {
+        depth_mm: pick(|e| e.depth_mm),
+        horizontal_mm: pick(|e| e.horizontal_mm),
+        combined_mm: pick(|e| e.combined_mm),
+    })
+}
+
 /// The summary of a scenario's repetitions.
 fn summary(model: &Model, runs: Vec<RunResult>) -> ScenarioResult {
     let pick = |f: fn(&RunResult) -> f64| -> MeanSd {
@@ -104,6 +121,7 @@ fn summary(model: &Model, runs: Vec<RunResult>) -> ScenarioResult {
         combined_mm: pick(|r| r.errors.combined_mm),
         removed_volume_mm3: pick(|r| r.removed_volume_mm3),
         safety_crossings: runs.iter().map(|r| r.safety_crossings).sum(),
+        as_tracked: tracked_summary(&runs),
         runs,
     }
 }

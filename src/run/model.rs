@@ -13,7 +13,9 @@ use crate::scenario::{
 };
 use crate::sensors::Encoder;
 use crate::world::{SolverSettings, Urdf};
-use controller::fixture::{CommandLimits, PlannedPath};
+use crate::sources::unit::{BuiltGeometry, Deviations};
+use controller::asbuilt::AsBuilt;
+use controller::fixture::{CommandLimits, Kinematics, PlannedPath, ToolModel};
 use controller::handheld::HandheldGeometry;
 use controller::master::MasterGeometry;
 use controller::teleop::{TeleopMapping, TeleopParams};
@@ -81,6 +83,10 @@ pub struct Seeds {
     pub respiration: u64,
     /// The tracker (noise, dropouts, latency jitter).
     pub tracker: u64,
+    /// The trial's registration: pivot calibration and the probe's picks of Q₁, Q₂.
+    pub registration: u64,
+    /// The trial's operator (its tremor and drift factors).
+    pub trial: u64,
 }
 
 impl Seeds {
@@ -91,8 +97,18 @@ impl Seeds {
             operator: stream(1),
             respiration: stream(2),
             tracker: stream(3),
+            registration: splitmix(seed ^ 0x7265_6769_7374_7261),
+            trial: splitmix(seed ^ 0x7472_6961_6c5f_6f70),
         }
     }
+}
+
+/// SplitMix64's finaliser: a seed for a stream that must not coincide with another's.
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 /// The master arm's part of a teleoperated model (SPEC §5).
@@ -177,12 +193,21 @@ pub struct Model {
     pub path_samples_expected: usize,
     /// Handheld or teleoperated.
     pub mode: Mode,
+    /// The unit's parts as built, when they deviate (the world is built from them).
+    pub built: Option<BuiltGeometry>,
+    /// The unit's true kinematics (the nominal ones for an exact unit).
+    pub truth: AsBuilt,
+    /// The kinematics the controller assumes: nominal, or identified (`robot.calibration`).
+    pub kinematics: Kinematics,
 }
 
 impl Model {
     /// Compiles a loaded scenario: reads the URDF(s) and the bone mesh once and voxelizes the
     /// bone. Errors name the scenario file, the key and the model file.
     pub fn compile(s: &LoadedScenario) -> Result<Model, UserError> {
+        let mut effective = s.clone();
+        crate::sources::apply_world(&mut effective.scenario);
+        let s = &effective;
         let sc = &s.scenario;
         let robot =
             Urdf::load(&s.urdf_path).map_err(|e| model_error(s, "robot.urdf", &s.urdf_path, e))?;
@@ -193,6 +218,28 @@ impl Model {
             &s.urdf_path.display().to_string(),
         )
         .map_err(|e| urdf_error(e.to_string()))?;
+        // The unit as built: its own model, generated into the cache.
+        let built = sc.unit.has_deviations().then(|| BuiltGeometry {
+            nominal: geometry,
+            dev: Deviations::draw(&sc.unit),
+        });
+        let robot = match &built {
+            None => robot,
+            Some(b) => {
+                let unit = format!("unit{}", sc.unit.seed);
+                let path = crate::models::cache::cached_unit_model(b, &unit).map_err(|e| {
+                    UserError::input(format!(
+                        "{}: unit: the unit as built cannot be generated: {e}",
+                        s.file.display()
+                    ))
+                })?;
+                Urdf::load(&path).map_err(|e| model_error(s, "unit", &path, e))?
+            }
+        };
+        let truth = built.map_or_else(|| AsBuilt::nominal(&geometry), |b| b.kinematics());
+        let kinematics = s
+            .calibration
+            .map_or(Kinematics::Nominal(geometry), Kinematics::Identified);
         let actuator = robot.extensions.actuators.first().ok_or_else(|| {
             urdf_error("the URDF has no surgbench:actuator for the sliders".into())
         })?;
@@ -259,7 +306,27 @@ impl Model {
             rates,
             path_samples_expected,
             mode,
+            built,
+            truth,
+            kinematics,
         })
+    }
+
+    /// What the controller believes of the tool in a trial whose pivot calibration errs by
+    /// `pivot_error` (base frame, m): its kinematics, and the offset the calibration measures at
+    /// home, the unit's true burr there (unloaded) less the kinematics' plus the error.
+    pub fn tool_model(&self, pivot_error: &Vector3<f64>) -> ToolModel {
+        let q = controller::fixture::home_q(&self.geometry);
+        let mut offset = *pivot_error;
+        if self.built.is_some() || self.kinematics != Kinematics::Nominal(self.geometry) {
+            if let (Ok(t), Ok(m)) = (self.truth.fk(&q), self.kinematics.fk(&q)) {
+                offset += t - m;
+            }
+        }
+        ToolModel {
+            kinematics: self.kinematics,
+            tool_offset: offset,
+        }
     }
 
     /// The scenario file the model was compiled from.

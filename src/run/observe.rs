@@ -17,8 +17,14 @@ use serde::Serialize;
 pub struct RunResult {
     /// Seed of this repetition.
     pub seed: u64,
-    /// The paper's path errors (mm).
+    /// The paper's path errors (mm) of the true burr trajectory against the true path (the line
+    /// drawn on the block).
     pub errors: PathErrors,
+    /// The same errors as the paper measured them (handheld runs): the trajectory as the
+    /// tracker records it (its 20 Hz frames of the markers and the believed tool) against the
+    /// path as the probe registered it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub errors_as_tracked: Option<PathErrors>,
     /// Bone removed (mm³).
     pub removed_volume_mm3: f64,
     /// Deepest point of the groove below the top face (mm).
@@ -95,6 +101,21 @@ pub struct ScenarioResult {
     pub removed_volume_mm3: MeanSd,
     /// Safety-boundary crossings, all repetitions together.
     pub safety_crossings: usize,
+    /// The errors as the paper measured them (tracker record against the registered path),
+    /// over repetitions (handheld runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub as_tracked: Option<TrackedSummary>,
+}
+
+/// The errors as the tracker recorded them, over repetitions (mm).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct TrackedSummary {
+    /// Depth.
+    pub depth_mm: MeanSd,
+    /// Horizontal.
+    pub horizontal_mm: MeanSd,
+    /// Combined.
+    pub combined_mm: MeanSd,
 }
 
 /// What a teleoperated run measured beyond the path errors.
@@ -269,6 +290,9 @@ pub struct Metrics {
     teleop: Option<TeleopTally>,
     /// The path samples the run implies (see [`Samples::path_expected`]) if it goes to its end.
     path_expected: usize,
+    /// The errors as the tracker records them, against the registered path of this length
+    /// (handheld runs).
+    tracked: Option<(ErrorAccumulator, f64)>,
 }
 
 /// The master's accumulators.
@@ -305,6 +329,7 @@ impl Metrics {
             n_force: 0,
             steps: 0,
             path_expected,
+            tracked: None,
             teleop: torque_limit_nm.map(|limit| TeleopTally {
                 m: TeleopMetrics {
                     torque_limit_nm: [limit; 3],
@@ -312,6 +337,19 @@ impl Metrics {
                 },
                 ..TeleopTally::default()
             }),
+        }
+    }
+
+    /// Measures the errors as the tracker records them too, against a registered path of
+    /// `path_len_m`.
+    pub fn enable_tracked(&mut self, path_len_m: f64) {
+        self.tracked = Some((ErrorAccumulator::default(), path_len_m));
+    }
+
+    /// One tracker frame of the burr centre in the registered path's task frame (m).
+    pub fn observe_tracked(&mut self, task: [f64; 3]) {
+        if let Some((acc, len)) = &mut self.tracked {
+            acc.add(task, *len);
         }
     }
 
@@ -344,6 +382,7 @@ impl Metrics {
         RunResult {
             seed,
             errors,
+            errors_as_tracked: self.tracked.map(|(acc, _)| acc.errors()),
             removed_volume_mm3: bone.removed_volume_m3() * 1e9,
             max_groove_depth_mm: bone.max_groove_depth_m() * 1e3,
             safety_crossings: self.safety.crossings(),

@@ -105,6 +105,8 @@ pub struct Plant {
     pub cutting: CuttingForce,
     /// The master arm (teleoperated runs).
     pub master: Option<MasterPlant>,
+    /// The unit's play and compliance, when the burr deflects under load.
+    compliance: Option<crate::sources::UnitSection>,
 }
 
 impl Plant {
@@ -127,6 +129,11 @@ impl Plant {
             bone: model.bone.clone(),
             cutting: CuttingForce::new(model.cutting),
             master: None,
+            compliance: s
+                .scenario
+                .unit
+                .deflects()
+                .then(|| s.scenario.unit.clone()),
         })
     }
 
@@ -176,6 +183,11 @@ impl Plant {
         );
         let f_world = bone_pose.rotation * f_bone;
         self.robot.set_burr_force(&f_world);
+        if let Some(u) = &self.compliance {
+            // The force acts on the tool; the burr gives way along it.
+            let d = crate::sources::unit::deflection(u, &f_world);
+            self.robot.set_deflection(&d);
+        }
         let penetration = self.bone.penetration(&burr_bone.coords, radius);
         (cut, f_world, penetration)
     }

@@ -13,6 +13,7 @@ use crate::output::UserError;
 use crate::scenario::{param_error, ControllerKind};
 use crate::sensors::Tracker;
 use controller::master as mk;
+use controller::fixture::PlannedPath;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::RigidBodyHandle;
 use std::sync::atomic::Ordering;
@@ -144,12 +145,22 @@ fn run(
     let intent = match &s.hand_replay {
         Some(r) => Intent::Replay(r.clone()),
         None => Intent::Operator(Box::new(
-            Operator::new(operator_params, seeds.operator)
+            Operator::new(operator_params.for_trial(seeds.trial), seeds.operator)
                 .map_err(|e| param_error(&s.file, "operator", &e))?,
         )),
     };
     let respiration = Respiration::new(sc.respiration.clone(), seeds.respiration)
         .map_err(|e| param_error(&s.file, "respiration", &e))?;
+
+    // The trial's registration: the path as the probe picked it (what the controller follows
+    // and the paper's metric measures against) and the pivot calibration's tool.
+    let reg = crate::sources::Registration::draw(&sc.registration, seeds.registration);
+    let registered = PlannedPath {
+        q1: model.path.q1 + reg.q1,
+        q2: model.path.q2 + reg.q2,
+    };
+    let tool = model.tool_model(&reg.pivot);
+    let registered_task_inv = crate::scenario::task_frame(&registered).inverse();
 
     // Data: the plant, the hand on it, the sensors and the controller.
     let bone_home = Isometry3::identity();
@@ -173,7 +184,7 @@ fn run(
             let tracker = Tracker::new(sc.tracker.clone(), seeds.tracker)
                 .map_err(|e| param_error(&s.file, "tracker", &e))?;
             sensors = Sensors::new(Some(tracker), model.encoder, None);
-            control = Control::handheld(model);
+            control = Control::handheld(model, registered, tool);
         }
         Some(tm) => {
             hand = Hand::new(intent, sc.hand).hold(Grip::Handle {
@@ -224,6 +235,16 @@ fn run(
         teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
         model.path_samples_expected,
     );
+    // The paper's protocol: the trajectory as the tracker records it (its frames of the base
+    // and bone markers, the believed tool at the encoders' slider positions when the frame was
+    // taken), against the registered path.
+    let (path_len_registered, mut frame_q) = (
+        (registered.q2 - registered.q1).norm(),
+        std::collections::VecDeque::<(f64, Vector3<f64>)>::with_capacity(64),
+    );
+    if teleop.is_none() {
+        metrics.enable_tracked(path_len_registered);
+    }
 
     // State carried from tick to tick.
     let mut q_cmd = controller::fixture::home_q(&model.geometry);
@@ -296,7 +317,34 @@ fn run(
             }
         };
         // 3. The tracker, at its own frame times.
+        let next_frame = sensors.tracker.as_ref().map(|tr| tr.next_frame_time());
         let sample = sensors.track(t, &plant.robot.base_pose(), &bone_pose);
+        if let (Some(before), Some(tr)) = (next_frame, &sensors.tracker) {
+            if tr.next_frame_time() != before {
+                if frame_q.len() == frame_q.capacity() {
+                    frame_q.pop_front();
+                }
+                frame_q.push_back((before, sensors.slider_encoders(&plant)));
+            }
+        }
+        if let Some(smp) = &sample {
+            while frame_q
+                .front()
+                .is_some_and(|(tk, _)| *tk < smp.t_measured - 1e-9)
+            {
+                frame_q.pop_front();
+            }
+            let q = frame_q
+                .front()
+                .filter(|(tk, _)| (tk - smp.t_measured).abs() <= 1e-9)
+                .map(|(_, q)| *q);
+            if let (true, Some(q), Some(b), Some(bo)) = (measuring, q, smp.base, smp.bone) {
+                if let Ok(p) = tool.burr(&q) {
+                    let task = registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
+                    metrics.observe_tracked([task.x, task.y, task.z]);
+                }
+            }
+        }
         // The master's joints as the bodies hold them now (the capstans' joint side).
         let angles = plant.master.as_ref().map(|m| m.world.joint_angles());
         // 4. Controller and servo at the controller's rate: measurements in, commands out.

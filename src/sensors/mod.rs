@@ -5,6 +5,7 @@
 //! nalgebra types.
 
 pub mod encoder;
+pub mod bias;
 pub mod tracker;
 
 pub use crate::disturbance::ParamError;

@@ -67,6 +67,16 @@ pub struct TrackerParams {
     /// ("a few 1e-4"); at the ~0.18 m lever arm from a base marker to the burr it adds
     /// ≈ 0.036 mm per axis, comparable with the static translation noise.
     pub rotation_noise_sd_rad: f64,
+    /// 3-D RMS (m) over the working volume of the tracker unit's volumetric bias, a smooth field
+    /// fixed per unit ([`super::bias`]). Default √(0.12² − 0.045²) mm ≈ 0.111 mm: the Vega's
+    /// volumetric accuracy, 0.12 mm RMS (NDI datasheet, SPEC §7), holds the static noise too,
+    /// which the model draws separately.
+    pub bias_rms_m: f64,
+    /// Correlation length (m) of the bias field. Default 0.5 m: no figure; a prior (0.2–1.5 m)
+    /// for an error that comes from the camera's calibration over its 1–2 m volume.
+    pub bias_length_m: f64,
+    /// Which tracker unit (the seed of its bias field).
+    pub unit_seed: u64,
 }
 
 impl Default for TrackerParams {
@@ -81,6 +91,9 @@ impl Default for TrackerParams {
             dropout_probability: 0.01,
             dropout_burst_mean: 3.0,
             rotation_noise_sd_rad: 2e-4,
+            bias_rms_m: (0.12e-3f64.powi(2) - 0.045e-3f64.powi(2)).sqrt(),
+            bias_length_m: 0.5,
+            unit_seed: 1,
         }
     }
 }
@@ -96,7 +109,35 @@ pub const KEYS: &[Key] = &[
     DROPOUT,
     BURST,
     ROTATION_NOISE,
+    BIAS_RMS,
+    BIAS_LENGTH,
+    UNIT_SEED,
 ];
+
+const BIAS_RMS: Key = Key::number(
+    "tracker.bias_rms_m",
+    "m",
+    "0.0001112",
+    closed(0.0),
+    closed(0.002),
+    "Vega 0.12 mm RMS volumetric accuracy less its 0.045 mm noise (SPEC §7); 2 mm is no navigation tracker",
+);
+const BIAS_LENGTH: Key = Key::number(
+    "tracker.bias_length_m",
+    "m",
+    "0.5",
+    closed(0.01),
+    closed(100.0),
+    "no figure (prior 0.2–1.5 m); below 1 cm the field is noise, beyond 100 m a constant",
+);
+const UNIT_SEED: Key = Key::integer(
+    "tracker.unit_seed",
+    "",
+    "1",
+    0,
+    i64::MAX as i128,
+    "which tracker unit: the seed of its bias field, the same for every trial",
+);
 
 const RATE: Key = Key::number(
     "tracker.rate_hz",
@@ -209,7 +250,26 @@ impl TrackerParams {
             ),
         );
         p.num(&ROTATION_NOISE, self.rotation_noise_sd_rad);
+        p.num(&BIAS_RMS, self.bias_rms_m);
+        p.num(&BIAS_LENGTH, self.bias_length_m);
+        p.int(&UNIT_SEED, self.unit_seed as i128);
         p
+    }
+
+    /// The unit's bias field over the working volume: a 1 m cube about the world's origin (the
+    /// bone block; the scene spans 0.5 m), a stand-in for the Vega's measurement volume.
+    pub fn bias_field(&self) -> super::bias::BiasField {
+        if self.bias_rms_m > 0.0 {
+            super::bias::BiasField::new(
+                self.bias_rms_m,
+                self.bias_length_m,
+                Vector3::zeros(),
+                Vector3::repeat(0.5),
+                self.unit_seed,
+            )
+        } else {
+            super::bias::BiasField::zero()
+        }
     }
 
     /// `Ok` when [`TrackerParams::problems`] finds none; the error lists them all.
@@ -267,6 +327,7 @@ pub struct Tracker {
     p_enter: f64,
     p_stay: f64,
     dynamic_coeff: f64,
+    bias: super::bias::BiasField,
 }
 
 impl Tracker {
@@ -296,6 +357,7 @@ impl Tracker {
             p_enter: params.enter_probability(),
             p_stay: 1.0 - 1.0 / params.dropout_burst_mean,
             dynamic_coeff: extra2.max(0.0).sqrt() / params.dynamic_reference_speed_m_s,
+            bias: params.bias_field(),
             params,
         })
     }
@@ -381,7 +443,17 @@ impl Tracker {
         if occluded {
             return None;
         }
-        let rotation = UnitQuaternion::from_scaled_axis(n_r) * truth.rotation;
+        // The unit's volumetric bias, as the marker's fit from its fiducials sees it.
+        let biased;
+        let (p, r) = if self.bias.is_zero() {
+            (p, truth.rotation)
+        } else {
+            biased = self
+                .bias
+                .marker_pose(truth, &super::bias::DEFAULT_FIDUCIALS_M);
+            (biased.translation.vector, biased.rotation)
+        };
+        let rotation = UnitQuaternion::from_scaled_axis(n_r) * r;
         Some(Isometry3::from_parts(Translation3::from(p + n_t), rotation))
     }
 

@@ -43,6 +43,8 @@ pub struct HandheldWorld {
     /// The slider drives (their limits and realised velocities).
     drives: SliderDrives,
     total_mass: f64,
+    /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
+    deflection: Vector3<f64>,
 }
 
 impl HandheldWorld {
@@ -178,6 +180,7 @@ impl HandheldWorld {
             slider_home,
             drives: SliderDrives::new(*drive),
             total_mass,
+            deflection: Vector3::zeros(),
         })
     }
 
@@ -221,9 +224,22 @@ impl HandheldWorld {
         })
     }
 
-    /// Burr centre in the world.
+    /// Burr centre in the world: where the rigid mechanism puts it, plus its deflection under
+    /// the cutting force ([`Self::set_deflection`]).
     pub fn burr_centre(&self) -> Point3<f64> {
-        pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1
+        let rigid = pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1;
+        if self.deflection == Vector3::zeros() {
+            rigid
+        } else {
+            rigid + self.deflection
+        }
+    }
+
+    /// Sets the burr's deflection from its rigid place (m, world): the tool's compliance and the
+    /// joints' play under the cutting force, quasi-static (the burr on its shank is a
+    /// kilohertz mode, far above the loops).
+    pub fn set_deflection(&mut self, d: &Vector3<f64>) {
+        self.deflection = *d;
     }
 
     /// Burr-centre velocity (m/s).

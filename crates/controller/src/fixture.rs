@@ -9,7 +9,8 @@
 //! [`crate::handheld`]); `bone` the bone marker's frame, in which the planned path Q₁Q₂ was
 //! registered with a tracked probe.
 
-use crate::handheld::{self, HandheldGeometry};
+use crate::asbuilt::AsBuilt;
+use crate::handheld::{self, HandheldGeometry, KinematicsError};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// The planned path: the segment Q₁Q₂ in the bone-marker frame (m).
@@ -106,6 +107,73 @@ impl Default for CommandLimits {
     }
 }
 
+/// The kinematics a controller assumes: the nominal geometry's closed forms (the paper's
+/// eq. 6–7), or a unit's identified parameters (its kinematic calibration).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kinematics {
+    /// The geometry the robot was designed to.
+    Nominal(HandheldGeometry),
+    /// One unit's identified kinematics.
+    Identified(AsBuilt),
+}
+
+impl Kinematics {
+    /// Burr centre (base frame) at slider positions `q`.
+    pub fn fk(&self, q: &Vector3<f64>) -> Result<Vector3<f64>, KinematicsError> {
+        match self {
+            Kinematics::Nominal(g) => handheld::fk(g, q),
+            Kinematics::Identified(k) => k.fk(q),
+        }
+    }
+
+    /// Slider positions that put the burr centre at `p` (base frame).
+    pub fn ik(&self, p: &Vector3<f64>) -> Result<Vector3<f64>, KinematicsError> {
+        match self {
+            Kinematics::Nominal(g) => handheld::ik(g, p),
+            Kinematics::Identified(k) => k.ik(p),
+        }
+    }
+}
+
+/// What the controller believes of the tool: its kinematics and the offset the marker-to-burr
+/// (pivot) calibration found at home beyond them, `tool_offset` = measured − fk(home).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToolModel {
+    /// The kinematics.
+    pub kinematics: Kinematics,
+    /// The pivot calibration's correction (base frame, m).
+    pub tool_offset: Vector3<f64>,
+}
+
+impl ToolModel {
+    /// The nominal kinematics of `g`, no correction.
+    pub fn nominal(g: &HandheldGeometry) -> ToolModel {
+        ToolModel {
+            kinematics: Kinematics::Nominal(*g),
+            tool_offset: Vector3::zeros(),
+        }
+    }
+
+    /// The burr centre (base frame) the controller believes at slider positions `q`.
+    pub fn burr(&self, q: &Vector3<f64>) -> Result<Vector3<f64>, KinematicsError> {
+        let p = self.kinematics.fk(q)?;
+        Ok(if self.tool_offset == Vector3::zeros() {
+            p
+        } else {
+            p + self.tool_offset
+        })
+    }
+
+    /// Slider positions that put the believed burr centre at `p`.
+    pub fn ik(&self, p: &Vector3<f64>) -> Result<Vector3<f64>, KinematicsError> {
+        if self.tool_offset == Vector3::zeros() {
+            self.kinematics.ik(p)
+        } else {
+            self.kinematics.ik(&(p - self.tool_offset))
+        }
+    }
+}
+
 /// The home configuration: every slider at mid-stroke, burr at x = y = 0. The robot "locked at
 /// zero" of the unassisted experiment holds this configuration, and P_N is the burr centre here.
 pub fn home_q(g: &HandheldGeometry) -> Vector3<f64> {
@@ -168,6 +236,8 @@ pub struct VirtualFixture {
     path: PlannedPath,
     limits: CommandLimits,
     feed_forward: bool,
+    /// The tool the law believes in.
+    tool: ToolModel,
     /// Burr centre at home, base frame.
     p_home: Point3<f64>,
     last_base: Option<(f64, Isometry3<f64>)>,
@@ -198,6 +268,7 @@ impl VirtualFixture {
             path,
             limits,
             feed_forward,
+            tool: ToolModel::nominal(g),
             p_home: Point3::from(p_home),
             last_base: None,
             prev_base: None,
@@ -210,6 +281,19 @@ impl VirtualFixture {
             saturated: false,
             last_complete_t: None,
         }
+    }
+
+    /// The same law believing in `tool` (identified kinematics, a pivot calibration's offset):
+    /// P_N is the believed burr at home and the IK is the tool's.
+    pub fn with_tool(mut self, tool: ToolModel) -> Self {
+        let q = home_q(&self.geometry);
+        if tool != ToolModel::nominal(&self.geometry) {
+            if let Ok(p) = tool.burr(&q) {
+                self.p_home = Point3::from(p);
+            }
+        }
+        self.tool = tool;
+        self
     }
 
     /// Pose extrapolated to time t with the velocity of the last two samples.
@@ -254,7 +338,7 @@ impl VirtualFixture {
         if self.saturated {
             target = self.p_home + offset * (self.limits.workspace_radius_m / offset.norm());
         }
-        if let Ok(q) = handheld::ik(&self.geometry, &target.coords) {
+        if let Ok(q) = self.tool.ik(&target.coords) {
             self.target_q = q;
         } else {
             self.saturated = true;

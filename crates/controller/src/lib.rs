@@ -4,6 +4,7 @@
 //!
 //! Units are SI throughout (m, s, rad); millimetres appear only in helpers named `_mm`.
 
+pub mod asbuilt;
 pub mod fixture;
 pub mod gravity;
 pub mod handheld;

@@ -1,0 +1,5 @@
+//! The paper's experiments of the handheld robot (SPEC §4) on a unit as built, as commands:
+//! the workspace ([`workspace`]), the positioning accuracy ([`positioning`]), and the unit's
+//! kinematic calibration ([`calibration`], beyond the paper).
+
+pub mod calibration;
