@@ -2,6 +2,9 @@
 //! depth 0.77 mm and horizontal 1.08 mm mean error. The assisted figures are a prediction and
 //! are never used here.
 //!
+//! The errors fitted are the paper's measurement: the tracker's record of the burr against the
+//! registered path (`as_tracked`), with every error source of the scenario on.
+//!
 //! The free parameters are the drift RMS across the path (Y_s) and in depth (Z_s): the drift
 //! "dominates the unassisted 1.38 mm error" (SPEC §6). Every other operator figure keeps its
 //! literature value. The mean errors scale nearly linearly with the drift RMS, so a fixed-point
@@ -68,11 +71,17 @@ pub fn calibrate(
         let r = crate::run::run_scenario(&model, CALIBRATION_SEED, repeats, opts, None)?;
         let sc = &mut model.scenario;
         let d = sc.scenario.operator.drift_rms_m;
+        // The paper measured its errors with the tracker against the registered path: the fit
+        // matches that measurement (the true errors where a run has no tracker record).
+        let (depth, horizontal, combined) = match &r.as_tracked {
+            Some(t) => (t.depth_mm, t.horizontal_mm, t.combined_mm),
+            None => (r.depth_mm, r.horizontal_mm, r.combined_mm),
+        };
         let round = Round {
             drift_rms_mm: [d[1] * 1e3, d[2] * 1e3],
-            depth_mm: r.depth_mm.mean,
-            horizontal_mm: r.horizontal_mm.mean,
-            combined_mm: r.combined_mm.mean,
+            depth_mm: depth.mean,
+            horizontal_mm: horizontal.mean,
+            combined_mm: combined.mean,
         };
         if let Some(bar) = opts.progress {
             bar.println(format!(

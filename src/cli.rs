@@ -42,6 +42,10 @@ enum Command {
     /// or as one shard of a Slurm job array or Kubernetes Indexed Job; `sweep merge` joins the
     /// shards.
     Sweep(crate::sweep::SweepArgs),
+    /// The paper's workspace and positioning experiments on a unit as built, and the unit's
+    /// kinematic calibration.
+    #[command(subcommand)]
+    Experiment(crate::experiment::command::ExperimentCommand),
     /// Read a rerun recording (`run --record`) back and print a summary: entities, time
     /// range, sample counts and the metrics recomputed from the recorded trajectory.
     Inspect(InspectArgs),
@@ -346,6 +350,7 @@ pub fn run(cli: Cli) -> Result<(), UserError> {
         Command::Run(a) => run_run(&a),
         Command::Calibrate(a) => run_calibrate(&a),
         Command::Inspect(a) => run_inspect(&a),
+        Command::Experiment(c) => crate::experiment::command::run(&c),
         Command::Sweep(a) => crate::sweep::command::run(&a, &INTERRUPT, install_interrupt_handler),
     }
 }

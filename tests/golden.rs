@@ -75,3 +75,38 @@ fn shipped_scenarios_print_their_golden_metrics() {
     }
     assert!(differ.is_empty(), "{}", differ.join("\n"));
 }
+
+/// The ideal world is one setting, not gone: every shipped scenario as it was before the error
+/// sources (issue 11), with `world = "ideal"` (`tests/golden/ideal/NAME.toml`), prints every
+/// metric of its earlier golden (`tests/golden/ideal/NAME.json`) unchanged; only the
+/// tracker-record metrics the sources brought (`errors_as_tracked`, `as_tracked`) are new.
+#[test]
+fn the_ideal_world_keeps_every_earlier_metric() {
+    fn strip(v: serde_json::Value) -> serde_json::Value {
+        use serde_json::Value;
+        match v {
+            Value::Object(m) => Value::Object(
+                m.into_iter()
+                    .filter(|(k, _)| k != "errors_as_tracked" && k != "as_tracked")
+                    .map(|(k, v)| (k, strip(v)))
+                    .collect(),
+            ),
+            Value::Array(a) => Value::Array(a.into_iter().map(strip).collect()),
+            v => v,
+        }
+    }
+    let dir = repo().join("tests/golden/ideal");
+    let mut checked = 0;
+    for s in shipped() {
+        let name = s.file_stem().unwrap().to_string_lossy().into_owned();
+        let ideal = dir.join(format!("{name}.toml"));
+        let now: serde_json::Value = serde_json::from_str(&metrics_json(&ideal)).unwrap();
+        let want: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(strip(now), want, "{name}: the ideal world changed a metric");
+        checked += 1;
+    }
+    assert_eq!(checked, 5);
+}

@@ -2,4 +2,8 @@
 //! the workspace ([`workspace`]), the positioning accuracy ([`positioning`]), and the unit's
 //! kinematic calibration ([`calibration`], beyond the paper).
 
+pub mod bench;
 pub mod calibration;
+pub mod command;
+pub mod positioning;
+pub mod workspace;

@@ -1,0 +1,336 @@
+//! `surgbench experiment workspace|positioning|calibration`.
+
+use super::{calibration, positioning, workspace};
+use crate::output::{print_json, UserError};
+use crate::run::Model;
+use crate::scenario::LoadedScenario;
+use clap::{Args, Subcommand};
+use controller::fixture::Kinematics;
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+/// The scenario whose robot, unit and tracker the experiments use by default.
+pub const DEFAULT_SCENARIO: &str = "scenarios/paper_assisted.toml";
+
+/// The experiments.
+#[derive(Subcommand, Debug)]
+pub enum ExperimentCommand {
+    /// The paper's workspace experiment: the axis limits measured by the tracker and a 10 mm
+    /// sphere traced continuously.
+    Workspace(WorkspaceArgs),
+    /// The paper's positioning accuracy (P1–P8, 5 repetitions, CMM, eq. 25) over N units.
+    Positioning(PositioningArgs),
+    /// Kinematic calibration of one unit (beyond the paper): identified against true
+    /// parameters, positioning before and after; `--out` writes the `robot.calibration` file.
+    Calibration(CalibrationArgs),
+}
+
+/// The robot under test.
+#[derive(Args, Debug)]
+pub struct UnitArgs {
+    /// The scenario whose [robot], [unit] and [tracker] define the unit (default
+    /// scenarios/paper_assisted.toml).
+    #[arg(default_value = DEFAULT_SCENARIO)]
+    scenario: PathBuf,
+    /// The unit (`unit.seed`; default the scenario's).
+    #[arg(long)]
+    unit: Option<u64>,
+    /// Seed of the measurement noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// An ideal unit (the scenario's `world = "ideal"`): the exact nominal geometry.
+    #[arg(long)]
+    ideal: bool,
+}
+
+/// `experiment workspace`.
+#[derive(Args, Debug)]
+pub struct WorkspaceArgs {
+    #[command(flatten)]
+    unit: UnitArgs,
+}
+
+/// `experiment positioning`.
+#[derive(Args, Debug)]
+pub struct PositioningArgs {
+    #[command(flatten)]
+    unit: UnitArgs,
+    /// Units (unit seeds from the scenario's on).
+    #[arg(long, default_value_t = 1)]
+    units: u32,
+    /// The CMM's per-axis sd (mm).
+    #[arg(long, default_value_t = positioning::CMM_SD_MM)]
+    cmm_sd_mm: f64,
+    /// Write a PNG of the units' A_p here.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// `experiment calibration`.
+#[derive(Args, Debug)]
+pub struct CalibrationArgs {
+    #[command(flatten)]
+    unit: UnitArgs,
+    /// The CMM's per-axis sd (mm).
+    #[arg(long, default_value_t = positioning::CMM_SD_MM)]
+    cmm_sd_mm: f64,
+    /// Write the identified kinematics here (JSON, for `robot.calibration`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn load(a: &UnitArgs) -> Result<LoadedScenario, UserError> {
+    let mut s = crate::scenario::load(&a.scenario)?;
+    if let Some(u) = a.unit {
+        s.scenario.unit.seed = u;
+    }
+    if a.ideal {
+        s.scenario.world = crate::sources::WorldKind::Ideal;
+    }
+    Ok(s)
+}
+
+fn check_cmm(sd: f64) -> Result<(), UserError> {
+    if !(sd.is_finite() && (0.0..=0.1).contains(&sd)) {
+        return Err(UserError::input(format!(
+            "--cmm-sd-mm: must be 0 ≤ x ≤ 0.1 mm (got {sd})"
+        )));
+    }
+    Ok(())
+}
+
+/// Runs one experiment command.
+pub fn run(c: &ExperimentCommand) -> Result<(), UserError> {
+    match c {
+        ExperimentCommand::Workspace(a) => run_workspace(a),
+        ExperimentCommand::Positioning(a) => run_positioning(a),
+        ExperimentCommand::Calibration(a) => run_calibration(a),
+    }
+}
+
+fn run_workspace(a: &WorkspaceArgs) -> Result<(), UserError> {
+    let model = Model::compile(&load(&a.unit)?)?;
+    let r = workspace::run(&model, a.unit.seed)?;
+    if a.unit.json {
+        return print_json(&r);
+    }
+    crate::outln!("workspace of unit {} (measured by the tracker)", r.unit_seed);
+    crate::outln!(
+        "{:<5} {:>22}  {:>14}  {:>10}  limited by",
+        "axis",
+        "commanded limits mm",
+        "range (tracked)",
+        "true"
+    );
+    for x in &r.axes {
+        crate::outln!(
+            "{:<5} {:>10.3} … {:>8.3}  {:>14.3}  {:>10.3}  {} / {}",
+            x.axis,
+            x.commanded_mm[0],
+            x.commanded_mm[1],
+            x.measured_range_mm,
+            x.true_range_mm,
+            x.limited_by[0],
+            x.limited_by[1]
+        );
+    }
+    let s = &r.sphere;
+    crate::outln!(
+        "sphere r = {} mm traced: {:.1} % of the spiral within reach; deviation from the sphere, tracked mean {:.3} mm, max {:.3} mm (true mean {:.3}, max {:.3}) over {} frames",
+        s.radius_mm,
+        100.0 * s.reachable_fraction,
+        s.mean_deviation_mm,
+        s.max_deviation_mm,
+        s.true_mean_deviation_mm,
+        s.true_max_deviation_mm,
+        s.frames
+    );
+    Ok(())
+}
+
+/// The positioning experiment over `units` units from `s`'s, through each unit's model's
+/// kinematics.
+pub fn positioning_over_units(
+    s: &LoadedScenario,
+    units: u32,
+    cmm_sd_mm: f64,
+    seed: u64,
+) -> Result<Vec<positioning::UnitResult>, UserError> {
+    let first = s.scenario.unit.seed;
+    (0..units)
+        .into_par_iter()
+        .map(|k| {
+            let mut sk = s.clone();
+            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            let model = Model::compile(&sk)?;
+            positioning::run_unit(&model, &model.kinematics, cmm_sd_mm, seed.wrapping_add(k as u64))
+        })
+        .collect()
+}
+
+fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
+    check_cmm(a.cmm_sd_mm)?;
+    if a.units == 0 || a.units > 1000 {
+        return Err(UserError::input(format!(
+            "--units: must be 1 ≤ x ≤ 1000 (got {})",
+            a.units
+        )));
+    }
+    let s = load(&a.unit)?;
+    let kinematics = if s.calibration.is_some() {
+        "calibrated"
+    } else {
+        "nominal"
+    };
+    let results = positioning_over_units(&s, a.units, a.cmm_sd_mm, a.unit.seed)?;
+    let first = &results[0];
+    let report = positioning::Report {
+        points: first.points.clone(),
+        summary: first.summary,
+        units: results.iter().map(|r| r.summary).collect(),
+        requirement_mm: positioning::REQUIREMENT_MM,
+        cmm_sd_mm: a.cmm_sd_mm,
+        kinematics: kinematics.into(),
+    };
+    if let Some(p) = &a.plot {
+        positioning::plot(p, &report)
+            .map_err(|e| UserError::failure(format!("{}: {e:#}", p.display())))?;
+    }
+    if a.unit.json {
+        return print_json(&report);
+    }
+    crate::outln!(
+        "positioning accuracy of unit {} ({kinematics} IK, CMM sd {} mm), eq. 25:",
+        first.summary.unit_seed,
+        a.cmm_sd_mm
+    );
+    crate::outln!("{:<4} {:>28}  {:>9}  {:>14}", "", "target mm", "A_p mm", "repeat. mm");
+    for p in &first.points {
+        crate::outln!(
+            "{:<4} ({:>7.3}, {:>7.3}, {:>8.3})  {:>9.4}  {:>14.4}",
+            p.name,
+            p.target_mm[0],
+            p.target_mm[1],
+            p.target_mm[2],
+            p.ap_mm,
+            p.repeatability_mm
+        );
+    }
+    let s0 = &first.summary;
+    crate::outln!(
+        "max {:.4} mm, mean {:.4} mm, min {:.4} mm (requirement < {} mm, SPEC §1)",
+        s0.max_ap_mm,
+        s0.mean_ap_mm,
+        s0.min_ap_mm,
+        positioning::REQUIREMENT_MM
+    );
+    if results.len() > 1 {
+        let col = |f: fn(&positioning::Summary) -> f64| {
+            let mut v: Vec<f64> = report.units.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            crate::predict::stats::interval(&v)
+        };
+        for (name, f) in [
+            ("max", (|s| s.max_ap_mm) as fn(&positioning::Summary) -> f64),
+            ("mean", |s| s.mean_ap_mm),
+            ("min", |s| s.min_ap_mm),
+        ] {
+            let i = col(f);
+            crate::outln!(
+                "over {} units, {name} A_p: median {:.4} mm, 5–95 % {:.4}–{:.4} mm",
+                results.len(),
+                i.median,
+                i.p05,
+                i.p95
+            );
+        }
+    }
+    Ok(())
+}
+
+fn run_calibration(a: &CalibrationArgs) -> Result<(), UserError> {
+    check_cmm(a.cmm_sd_mm)?;
+    let mut s = load(&a.unit)?;
+    // The calibration starts from the nominal kinematics, whatever the scenario uses.
+    s.calibration = None;
+    let model = Model::compile(&s)?;
+    let sd = a.cmm_sd_mm * 1e-3;
+    let data = calibration::measure(&model, sd, a.unit.seed)?;
+    // The links measured on the parts before assembly, by the same CMM.
+    let links = calibration::measure_links(&model, sd, a.unit.seed);
+    let (k, id) = calibration::identify(&model.geometry, &data, sd, links, &model.truth)
+        .map_err(|e| UserError::input(format!("calibration: {e}")))?;
+    let before = positioning::run_unit(&model, &model.kinematics, a.cmm_sd_mm, a.unit.seed)?;
+    let after = positioning::run_unit(
+        &model,
+        &Kinematics::Identified(k),
+        a.cmm_sd_mm,
+        a.unit.seed,
+    )?;
+    if let Some(out) = &a.out {
+        let f = calibration::CalibrationFile::of(&k, &model.geometry);
+        let text = serde_json::to_string_pretty(&f)
+            .map_err(|e| UserError::failure(format!("{}: {e}", out.display())))?;
+        crate::output::write_atomic(out, format!("{text}\n").as_bytes())?;
+    }
+    #[derive(serde::Serialize)]
+    struct Out<'a> {
+        identification: &'a calibration::Identification,
+        positioning_before: &'a positioning::UnitResult,
+        positioning_after: &'a positioning::UnitResult,
+    }
+    if a.unit.json {
+        return print_json(&Out {
+            identification: &id,
+            positioning_before: &before,
+            positioning_after: &after,
+        });
+    }
+    crate::outln!(
+        "kinematic calibration of unit {}: {} poses measured by a CMM (sd {} mm), Levenberg–Marquardt from the nominal kinematics ({}), residual RMS {:.4} mm",
+        model.scenario.scenario.unit.seed,
+        id.poses,
+        a.cmm_sd_mm,
+        if id.converged { "converged" } else { "NOT converged" },
+        id.residual_rms_mm
+    );
+    crate::outln!(
+        "{:<10} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "parameter",
+        "nominal",
+        "true",
+        "identified",
+        "error",
+        "pred. sd"
+    );
+    for i in 0..id.names.len() {
+        let (scale, unit) = if id.names[i].contains("tilt") {
+            (1e3, "mrad")
+        } else {
+            (1e3, "mm")
+        };
+        crate::outln!(
+            "{:<10} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {unit}",
+            id.names[i],
+            id.nominal[i] * scale,
+            id.truth[i] * scale,
+            id.identified[i] * scale,
+            (id.identified[i] - id.truth[i]) * scale,
+            id.predicted_sd[i] * scale
+        );
+    }
+    crate::outln!(
+        "positioning A_p before: max {:.4}, mean {:.4} mm; after: max {:.4}, mean {:.4} mm",
+        before.summary.max_ap_mm,
+        before.summary.mean_ap_mm,
+        after.summary.max_ap_mm,
+        after.summary.mean_ap_mm
+    );
+    if let Some(out) = &a.out {
+        crate::outln!("wrote {} (use it as [robot] calibration)", out.display());
+    }
+    Ok(())
+}
