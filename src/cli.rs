@@ -42,6 +42,10 @@ enum Command {
     /// or as one shard of a Slurm job array or Kubernetes Indexed Job; `sweep merge` joins the
     /// shards.
     Sweep(crate::sweep::SweepArgs),
+    /// The predictive distribution of a scenario's metrics over the priors of every
+    /// uncalibrated parameter × seeds (Latin hypercube on the sweep engine), with a
+    /// sensitivity table.
+    Predict(crate::predict::PredictArgs),
     /// The paper's workspace and positioning experiments on a unit as built, and the unit's
     /// kinematic calibration.
     #[command(subcommand)]
@@ -351,6 +355,7 @@ pub fn run(cli: Cli) -> Result<(), UserError> {
         Command::Calibrate(a) => run_calibrate(&a),
         Command::Inspect(a) => run_inspect(&a),
         Command::Experiment(c) => crate::experiment::command::run(&c),
+        Command::Predict(a) => crate::predict::run(&a, &INTERRUPT, install_interrupt_handler),
         Command::Sweep(a) => crate::sweep::command::run(&a, &INTERRUPT, install_interrupt_handler),
     }
 }

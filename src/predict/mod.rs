@@ -4,3 +4,408 @@
 //! first-order sensitivity table.
 
 pub mod stats;
+
+use crate::output::{print_json, UserError};
+use crate::sources::{Prior, PRIORS};
+use crate::sweep::{exec, lines};
+use clap::Args;
+use serde::Serialize;
+use stats::Interval;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+/// `surgbench predict`.
+#[derive(Args, Debug)]
+pub struct PredictArgs {
+    /// The scenario to predict (its calibrated operator stays; every prior of
+    /// `sources::PRIORS` is sampled).
+    pub file: PathBuf,
+    /// Latin-hypercube samples of the priors.
+    #[arg(long, default_value_t = 64)]
+    pub samples: usize,
+    /// Seeds (trials) per sample.
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Seed of the Latin hypercube.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Result folder (the generated sweep, its runs, the prediction); default
+    /// results/predict-NAME.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One parameter's first-order sensitivity.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sensitivity {
+    /// The scenario key.
+    pub parameter: String,
+    /// Its prior (low, high, log-uniform or uniform).
+    pub prior: [f64; 2],
+    /// Log-uniform.
+    pub log: bool,
+    /// First-order index of the samples' mean combined error (true), Var(E[Y|X])/Var(Y).
+    pub first_order_index: f64,
+    /// The same for the tracker-measured combined error.
+    pub first_order_index_as_tracked: f64,
+    /// Where the prior comes from.
+    pub source: String,
+}
+
+/// The prediction.
+#[derive(Clone, Debug, Serialize)]
+pub struct Prediction {
+    /// The scenario.
+    pub scenario: String,
+    /// Samples × seeds that ran (diverged runs are counted apart).
+    pub samples: usize,
+    /// Seeds per sample.
+    pub seeds: u64,
+    /// The hypercube's seed.
+    pub seed: u64,
+    /// Runs that diverged (left out).
+    pub diverged: usize,
+    /// Per-trial combined error, true (mm).
+    pub combined_mm: Interval,
+    /// Per-trial depth error, true (mm).
+    pub depth_mm: Interval,
+    /// Per-trial horizontal error, true (mm).
+    pub horizontal_mm: Interval,
+    /// The mean over a sample's seeds (an experiment's reported mean), combined, true (mm).
+    pub experiment_mean_combined_mm: Interval,
+    /// Pooled sd between trials of one sample (one unit, one tracker), combined, true (mm).
+    pub trial_sd_combined_mm: f64,
+    /// The same figures as the paper measured them (tracker record, registered path).
+    pub as_tracked: Tracked,
+    /// Safety-boundary crossings over every run.
+    pub safety_crossings: u64,
+    /// Runs with at least one crossing.
+    pub runs_crossing: usize,
+    /// First-order indices, largest first.
+    pub sensitivity: Vec<Sensitivity>,
+}
+
+/// The tracker-measured figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Tracked {
+    /// Per-trial combined (mm).
+    pub combined_mm: Interval,
+    /// Per-trial depth (mm).
+    pub depth_mm: Interval,
+    /// Per-trial horizontal (mm).
+    pub horizontal_mm: Interval,
+    /// Experiment mean, combined (mm).
+    pub experiment_mean_combined_mm: Interval,
+    /// Pooled trial sd, combined (mm).
+    pub trial_sd_combined_mm: f64,
+}
+
+/// The TOML value of prior `p` at quantile `u`.
+fn value(p: &Prior, u: f64) -> toml::Value {
+    let v = p.at(u);
+    if p.is_seed() {
+        toml::Value::Integer(v as i64)
+    } else {
+        // Six significant figures keep the file readable; the runs use exactly these values.
+        toml::Value::Float(format!("{v:.6e}").parse().unwrap_or(v))
+    }
+}
+
+/// The sweep file of a prediction: one linked axis of every prior, one entry per sample.
+pub fn sweep_text(scenario: &Path, samples: usize, seeds: u64, seed: u64) -> String {
+    let lhs = stats::latin_hypercube(samples, PRIORS.len(), seed);
+    let keys: Vec<&str> = PRIORS.iter().map(|p| p.key).collect();
+    let rows: Vec<toml::Value> = lhs
+        .iter()
+        .map(|row| {
+            toml::Value::Array(
+                PRIORS
+                    .iter()
+                    .zip(row)
+                    .map(|(p, u)| value(p, *u))
+                    .collect(),
+            )
+        })
+        .collect();
+    let mut axes = toml::Table::new();
+    axes.insert(keys.join(", "), toml::Value::Array(rows));
+    let mut t = toml::Table::new();
+    t.insert(
+        "name".into(),
+        toml::Value::String(format!(
+            "predict-{}",
+            scenario.file_stem().unwrap_or_default().to_string_lossy()
+        )),
+    );
+    t.insert(
+        "description".into(),
+        toml::Value::String(format!(
+            "surgbench predict: {samples} Latin-hypercube samples (seed {seed}) of the priors × {seeds} seeds"
+        )),
+    );
+    t.insert(
+        "scenario".into(),
+        toml::Value::String(scenario.display().to_string()),
+    );
+    t.insert("seeds".into(), toml::Value::Integer(seeds as i64));
+    t.insert("axes".into(), toml::Value::Table(axes));
+    format!(
+        "# Generated by `surgbench predict`; rerun or shard it like any sweep.\n{}",
+        toml::to_string(&t).unwrap_or_default()
+    )
+}
+
+/// Runs a prediction.
+pub fn run(a: &PredictArgs, interrupt: &'static AtomicBool, on_ctrl_c: fn()) -> Result<(), UserError> {
+    if !(2..=10_000).contains(&a.samples) || !(1..=1000).contains(&a.seeds) {
+        return Err(UserError::input(format!(
+            "--samples = {}, --seeds = {}: must be 2 ≤ samples ≤ 10000 and 1 ≤ seeds ≤ 1000",
+            a.samples, a.seeds
+        )));
+    }
+    if a.jobs == Some(0) {
+        return Err(UserError::input("--jobs = 0: must be at least 1"));
+    }
+    // Check the scenario before writing anything.
+    let loaded = crate::scenario::load(&a.file)?;
+    let scenario = std::fs::canonicalize(&a.file)
+        .map_err(|e| UserError::input(format!("{}: {e}", a.file.display())))?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        Path::new("results").join(format!("predict-{}", loaded.scenario.name))
+    });
+    std::fs::create_dir_all(&out)
+        .map_err(|e| UserError::failure(format!("{}: {e}", out.display())))?;
+    let sweep_file = out.join("predict.toml");
+    let text = sweep_text(&scenario, a.samples, a.seeds, a.seed);
+    crate::output::write_atomic(&sweep_file, text.as_bytes())?;
+    let sw = crate::sweep::def::load(&sweep_file)?;
+    let runs_dir = out.join("runs");
+    on_ctrl_c();
+    let o = exec::Options {
+        resume: runs_dir.join(lines::RUNS_FILE).is_file(),
+        out: runs_dir,
+        jobs: a
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        shard: None,
+        record_first: false,
+        record_rate_hz: crate::record::DEFAULT_RATE_HZ,
+        progress: !a.quiet && !a.json,
+        interrupt,
+        plots: false,
+    };
+    let r = exec::run(&sw, &o)?;
+    if r.summary.is_none() {
+        return Err(crate::run::interrupted_error());
+    }
+    let p = summarise(&r.dir.join(lines::RUNS_FILE), &loaded.scenario.name, a)?;
+    let json = serde_json::to_string_pretty(&p)
+        .map_err(|e| UserError::failure(format!("prediction: {e}")))?;
+    crate::output::write_atomic(&out.join("prediction.json"), format!("{json}\n").as_bytes())?;
+    if a.json {
+        return print_json(&p);
+    }
+    crate::out!("{}", table(&p));
+    crate::outln!("(runs and the generated sweep in {})", out.display());
+    Ok(())
+}
+
+/// One run's figures.
+struct Run {
+    sample: usize,
+    u: Vec<f64>,
+    truth: [f64; 3],
+    tracked: [f64; 3],
+    crossings: u64,
+}
+
+fn metric(m: &serde_json::Value, block: &str, key: &str) -> Option<f64> {
+    m.get(block)?.get(key)?.as_f64()
+}
+
+/// The prediction from a finished prediction's runs.
+fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction, UserError> {
+    let text = std::fs::read_to_string(runs_file)
+        .map_err(|e| UserError::failure(format!("{}: {e}", runs_file.display())))?;
+    let mut runs = Vec::new();
+    let mut diverged = 0;
+    for line in text.lines() {
+        let l: lines::RunLine = serde_json::from_str(line)
+            .map_err(|e| UserError::failure(format!("{}: {e}", runs_file.display())))?;
+        let Some(m) = l.metrics.as_ref().filter(|_| l.status == "ok") else {
+            diverged += 1;
+            continue;
+        };
+        let values: Vec<f64> = l
+            .params
+            .values()
+            .next()
+            .and_then(|v| v.as_array())
+            .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+            .unwrap_or_default();
+        let u: Vec<f64> = PRIORS
+            .iter()
+            .zip(&values)
+            .map(|(p, v)| {
+                if p.log && p.lo > 0.0 {
+                    (v.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
+                } else {
+                    (v - p.lo) / (p.hi - p.lo)
+                }
+            })
+            .collect();
+        let pick = |block: &str| -> Option<[f64; 3]> {
+            Some([
+                metric(m, block, "depth_mm")?,
+                metric(m, block, "horizontal_mm")?,
+                metric(m, block, "combined_mm")?,
+            ])
+        };
+        let (Some(truth), Some(tracked)) = (pick("errors"), pick("errors_as_tracked")) else {
+            return Err(UserError::input(format!(
+                "predict: {name}: a handheld scenario is needed (its runs have no tracker record)"
+            )));
+        };
+        runs.push(Run {
+            sample: l.cell,
+            u,
+            truth,
+            tracked,
+            crossings: m.get("safety_crossings").and_then(|v| v.as_u64()).unwrap_or(0),
+        });
+    }
+    let n_samples = runs.iter().map(|r| r.sample + 1).max().unwrap_or(0);
+    let by_sample = |f: &dyn Fn(&Run) -> f64| -> Vec<Vec<f64>> {
+        let mut g = vec![Vec::new(); n_samples];
+        for r in &runs {
+            g[r.sample].push(f(r));
+        }
+        g
+    };
+    let all = |f: &dyn Fn(&Run) -> f64| -> Interval {
+        stats::interval(&runs.iter().map(f).collect::<Vec<_>>())
+    };
+    let means = |g: &[Vec<f64>]| -> Vec<f64> {
+        g.iter()
+            .filter(|v| !v.is_empty())
+            .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+            .collect()
+    };
+    let truth_groups = by_sample(&|r| r.truth[2]);
+    let tracked_groups = by_sample(&|r| r.tracked[2]);
+    let truth_means = means(&truth_groups);
+    let tracked_means = means(&tracked_groups);
+    // Each sample's prior values (its first run's).
+    let mut u_of = vec![None; n_samples];
+    for r in &runs {
+        u_of[r.sample].get_or_insert(r.u.clone());
+    }
+    let us: Vec<Vec<f64>> = u_of.into_iter().flatten().collect();
+    let bins = stats::default_bins(us.len());
+    let mut sensitivity: Vec<Sensitivity> = PRIORS
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let x: Vec<f64> = us.iter().map(|u| u.get(j).copied().unwrap_or(0.0)).collect();
+            Sensitivity {
+                parameter: p.key.into(),
+                prior: [p.lo, p.hi],
+                log: p.log,
+                first_order_index: stats::first_order_index(&x, &truth_means, bins)
+                    .unwrap_or(0.0),
+                first_order_index_as_tracked: stats::first_order_index(
+                    &x,
+                    &tracked_means,
+                    bins,
+                )
+                .unwrap_or(0.0),
+                source: p.source.into(),
+            }
+        })
+        .collect();
+    sensitivity.sort_by(|a, b| b.first_order_index.total_cmp(&a.first_order_index));
+    Ok(Prediction {
+        scenario: name.into(),
+        samples: n_samples,
+        seeds: a.seeds,
+        seed: a.seed,
+        diverged,
+        combined_mm: all(&|r| r.truth[2]),
+        depth_mm: all(&|r| r.truth[0]),
+        horizontal_mm: all(&|r| r.truth[1]),
+        experiment_mean_combined_mm: stats::interval(&truth_means),
+        trial_sd_combined_mm: stats::pooled_sd(&truth_groups).unwrap_or(0.0),
+        as_tracked: Tracked {
+            combined_mm: all(&|r| r.tracked[2]),
+            depth_mm: all(&|r| r.tracked[0]),
+            horizontal_mm: all(&|r| r.tracked[1]),
+            experiment_mean_combined_mm: stats::interval(&tracked_means),
+            trial_sd_combined_mm: stats::pooled_sd(&tracked_groups).unwrap_or(0.0),
+        },
+        safety_crossings: runs.iter().map(|r| r.crossings).sum(),
+        runs_crossing: runs.iter().filter(|r| r.crossings > 0).count(),
+        sensitivity,
+    })
+}
+
+/// The prediction as text.
+pub fn table(p: &Prediction) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let iv = |i: &Interval| format!("{:.3} [{:.3}, {:.3}]", i.median, i.p05, i.p95);
+    let _ = writeln!(
+        s,
+        "prediction for {}: {} prior samples × {} seeds ({} diverged), median [5 %, 95 %] in mm",
+        p.scenario, p.samples, p.seeds, p.diverged
+    );
+    let _ = writeln!(s, "{:<34} {:>24} {:>24}", "", "true", "as tracked (paper)");
+    for (name, t, k) in [
+        ("depth, per trial", &p.depth_mm, &p.as_tracked.depth_mm),
+        ("horizontal, per trial", &p.horizontal_mm, &p.as_tracked.horizontal_mm),
+        ("combined, per trial", &p.combined_mm, &p.as_tracked.combined_mm),
+        (
+            "combined, mean of the seeds",
+            &p.experiment_mean_combined_mm,
+            &p.as_tracked.experiment_mean_combined_mm,
+        ),
+    ] {
+        let _ = writeln!(s, "{name:<34} {:>24} {:>24}", iv(t), iv(k));
+    }
+    let _ = writeln!(
+        s,
+        "{:<34} {:>24.3} {:>24.3}",
+        "trial-to-trial sd, combined", p.trial_sd_combined_mm, p.as_tracked.trial_sd_combined_mm
+    );
+    let _ = writeln!(
+        s,
+        "safety-boundary crossings: {} in {} of the runs",
+        p.safety_crossings, p.runs_crossing
+    );
+    let _ = writeln!(
+        s,
+        "\nsensitivity of the mean combined error (first-order index, given-data estimator over {} samples; below ≈ {:.2} it is within noise):",
+        p.samples,
+        2.0 / (p.samples as f64).sqrt()
+    );
+    let _ = writeln!(s, "{:<32} {:>22} {:>8} {:>10}", "parameter", "prior", "S1", "S1 tracked");
+    for x in &p.sensitivity {
+        let _ = writeln!(
+            s,
+            "{:<32} {:>22} {:>8.3} {:>10.3}",
+            x.parameter,
+            format!("{:.3e}–{:.3e}{}", x.prior[0], x.prior[1], if x.log { " log" } else { "" }),
+            x.first_order_index,
+            x.first_order_index_as_tracked
+        );
+    }
+    s
+}
