@@ -359,3 +359,24 @@ pub fn measure_links(model: &crate::run::Model, cmm_sd_m: f64, seed: u64) -> [f6
         model.truth.limbs[i].l + noise
     })
 }
+
+/// Measurements of kinematics `truth` itself at `poses` (the IK's slider positions, the pose
+/// plus CMM noise of sd `cmm_sd_m`): the identification's check without the simulated world.
+pub fn synthetic(
+    truth: &AsBuilt,
+    poses: &[nalgebra::Vector3<f64>],
+    cmm_sd_m: f64,
+    seed: u64,
+) -> Vec<Measurement> {
+    use rand::SeedableRng;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut gauss = crate::disturbance::Gaussian::default();
+    poses
+        .iter()
+        .filter_map(|p| {
+            let q = truth.ik(p).ok()?;
+            let noise = nalgebra::Vector3::from_fn(|_, _| gauss.sample(&mut rng)) * cmm_sd_m;
+            Some(Measurement { q, p: p + noise })
+        })
+        .collect()
+}

@@ -97,18 +97,10 @@ impl Seeds {
             operator: stream(1),
             respiration: stream(2),
             tracker: stream(3),
-            registration: splitmix(seed ^ 0x7265_6769_7374_7261),
-            trial: splitmix(seed ^ 0x7472_6961_6c5f_6f70),
+            registration: crate::disturbance::splitmix64(seed ^ 0x7265_6769_7374_7261),
+            trial: crate::disturbance::splitmix64(seed ^ 0x7472_6961_6c5f_6f70),
         }
     }
-}
-
-/// SplitMix64's finaliser: a seed for a stream that must not coincide with another's.
-fn splitmix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// The master arm's part of a teleoperated model (SPEC §5).

@@ -1,0 +1,285 @@
+//! The error sources of issue 11, each on its own: what it alone does to the robot, the tracker's
+//! record or the metrics, measured in the bench's own worlds.
+
+mod common;
+
+use controller::asbuilt::AsBuilt;
+use controller::fixture::{home_q, Kinematics};
+use controller::handheld::HandheldGeometry;
+use nalgebra::Vector3;
+use surgbench::experiment::{bench::Bench, calibration, positioning};
+use surgbench::run::{self, Model, RunOptions};
+use surgbench::scenario::LoadedScenario;
+use surgbench::sources::unit::{BuiltGeometry, Deviations};
+use surgbench::sources::{RegistrationSection, UnitSection, WorldKind};
+
+/// The assisted scenario in the ideal world, shortened: every source off, to switch one on.
+fn ideal(seconds: f64) -> LoadedScenario {
+    let mut s = common::load("paper_assisted.toml");
+    let sc = &mut s.scenario;
+    sc.duration_s = seconds;
+    sc.world = WorldKind::AsBuilt;
+    sc.unit = sc.unit.ideal();
+    sc.unit.tool_stiffness_n_per_mm = 0.0;
+    sc.registration = RegistrationSection::ideal();
+    sc.tracker.bias_rms_m = 0.0;
+    sc.operator.tremor_trial_log_sd = 0.0;
+    sc.operator.drift_trial_log_sd = 0.0;
+    s
+}
+
+fn run1(s: &LoadedScenario, seed: u64) -> run::RunResult {
+    let m = Model::compile(s).expect("compiles");
+    run::run_scenario(&m, seed, 1, &RunOptions::default(), None)
+        .expect("runs")
+        .runs
+        .remove(0)
+}
+
+#[test]
+fn a_pure_homing_offset_moves_the_burr_by_that_offset_along_z() {
+    let g = HandheldGeometry::paper_optimum();
+    let delta = 0.05e-3;
+    let mut dev = Deviations::zero();
+    dev.dq = [delta; 3];
+    let b = BuiltGeometry { nominal: g, dev };
+    // The unit's kinematics …
+    let q = home_q(&g);
+    let p = b.kinematics().fk(&q).unwrap() - AsBuilt::nominal(&g).fk(&q).unwrap();
+    assert!((p - Vector3::new(0.0, 0.0, delta)).norm() < 1e-12, "{p}");
+    // … and its rapier world, settled at the same encoder readings.
+    let nominal = Model::compile(&ideal(1.0)).unwrap();
+    let mut model = nominal.clone();
+    let urdf = surgbench::models::cache::cached_unit_model(&b, "test-homing").unwrap();
+    model.robot = surgbench::world::Urdf::load(&urdf).unwrap();
+    let at = |m: &Model| {
+        let mut bench = Bench::new(m).unwrap();
+        bench.move_to(&q);
+        bench.burr()
+    };
+    let d = at(&model) - at(&nominal);
+    assert!(
+        (d - Vector3::new(0.0, 0.0, delta)).norm() < 1e-6,
+        "the world's burr moved by {d} for a {delta} m homing offset"
+    );
+}
+
+#[test]
+fn a_unit_s_world_follows_its_own_kinematics_not_the_nominal_ones() {
+    // Tolerances ten times the defaults, so that the unit is far from nominal.
+    let mut s = ideal(1.0);
+    s.scenario.unit = UnitSection {
+        seed: 3,
+        tolerance_mm: 0.2,
+        axis_tolerance_mrad: 5.0,
+        homing_tolerance_mm: 0.2,
+        burr_tolerance_mm: 0.5,
+        ball_play_mm: 0.0,
+        tool_stiffness_n_per_mm: 0.0,
+    };
+    let model = Model::compile(&s).unwrap();
+    let exact = Model::compile(&ideal(1.0)).unwrap();
+    let mut far = 0.0f64;
+    let mut worst = 0.0f64;
+    for (x, y, z) in [(0.0, 0.0, 0.0), (6.0, -4.0, 5.0), (-7.0, 3.0, -6.0)] {
+        let p = Vector3::from(controller::handheld::PAPER_TARGET_CENTRE_M)
+            + Vector3::new(x, y, z) * 1e-3;
+        let q = controller::handheld::ik(&model.geometry, &p).unwrap();
+        let (mut b, mut e) = (Bench::new(&model).unwrap(), Bench::new(&exact).unwrap());
+        let w = b.move_to(&q);
+        let w_exact = e.move_to(&q);
+        // The solver's own sag is the same in both worlds; what is left is the unit's geometry.
+        let sag = w_exact - controller::handheld::fk(&exact.geometry, &e.encoders()).unwrap();
+        let fk = model.truth.fk(&b.encoders()).unwrap();
+        worst = worst.max((w - sag - fk).norm());
+        far = far.max((fk - p).norm());
+    }
+    assert!(far > 0.1e-3, "the unit should be far from nominal: {far}");
+    assert!(worst < 2e-6, "the world differs from the unit's kinematics by {worst} m");
+}
+
+#[test]
+fn an_ideal_unit_positions_within_a_hundredth_of_a_millimetre() {
+    let mut s = common::load("paper_assisted.toml");
+    s.scenario.world = WorldKind::Ideal;
+    let m = Model::compile(&s).unwrap();
+    let r = positioning::run_unit(&m, &m.kinematics, positioning::CMM_SD_MM, 1).unwrap();
+    assert!(r.summary.max_ap_mm < 0.01, "{:?}", r.summary);
+    // The default unit does not: its burr offset alone is of the order of 0.05 mm.
+    let m = Model::compile(&common::load("paper_assisted.toml")).unwrap();
+    let built = positioning::run_unit(&m, &m.kinematics, positioning::CMM_SD_MM, 1).unwrap();
+    assert!(built.summary.mean_ap_mm > 2.0 * r.summary.mean_ap_mm);
+}
+
+#[test]
+fn calibration_recovers_injected_parameters() {
+    let g = HandheldGeometry::paper_optimum();
+    let u = UnitSection::default();
+    let truth = BuiltGeometry {
+        nominal: g,
+        dev: Deviations::draw(&u),
+    }
+    .kinematics();
+    let links = [truth.limbs[0].l, truth.limbs[1].l, truth.limbs[2].l];
+    let poses = calibration::poses(&g);
+    let data = |sd: f64, seed: u64| calibration::synthetic(&truth, &poses, sd, seed);
+    // Without noise, exactly.
+    let (_, id) = calibration::identify(&g, &data(0.0, 1), 1e-6, links, &truth).unwrap();
+    assert!(id.converged);
+    for i in 0..id.names.len() {
+        assert!(
+            (id.identified[i] - id.truth[i]).abs() < 1e-9,
+            "{}: {} vs {}",
+            id.names[i],
+            id.identified[i],
+            id.truth[i]
+        );
+    }
+    // With the CMM's 1 µm noise: the c parameters within a tenth of the 0.02 mm tolerance,
+    // every identified one within 4 predicted sd.
+    let sd = positioning::CMM_SD_MM * 1e-3;
+    let (_, id) = calibration::identify(&g, &data(sd, 2), sd, links, &truth).unwrap();
+    for i in 0..id.names.len() {
+        let err = (id.identified[i] - id.truth[i]).abs();
+        if id.names[i].starts_with('c') {
+            assert!(err < 0.1 * u.tolerance_mm * 1e-3, "{}: error {err}", id.names[i]);
+        }
+        if calibration::is_identified(i) {
+            assert!(err < 4.0 * id.predicted_sd[i], "{}: error {err}", id.names[i]);
+        }
+    }
+    // The pose set identifies every parameter it fits: the Jacobian has full rank.
+    let sv = &id.singular_values;
+    assert!(sv[sv.len() - 1] > 1e-6 * sv[0], "{sv:?}");
+}
+
+#[test]
+fn calibrated_kinematics_position_better_than_nominal_ones() {
+    let s = common::load("paper_assisted.toml");
+    let model = Model::compile(&s).unwrap();
+    let sd = positioning::CMM_SD_MM * 1e-3;
+    let data = calibration::measure(&model, sd, 1).unwrap();
+    let links = calibration::measure_links(&model, sd, 1);
+    let (k, _) = calibration::identify(&model.geometry, &data, sd, links, &model.truth).unwrap();
+    let before = positioning::run_unit(&model, &model.kinematics, 0.001, 1).unwrap();
+    let after = positioning::run_unit(&model, &Kinematics::Identified(k), 0.001, 1).unwrap();
+    assert!(
+        after.summary.mean_ap_mm < 0.5 * before.summary.mean_ap_mm,
+        "before {:?}, after {:?}",
+        before.summary,
+        after.summary
+    );
+}
+
+#[test]
+fn a_pivot_error_moves_the_true_path_but_not_the_tracked_one() {
+    let base = run1(&ideal(4.0), 1);
+    let mut s = ideal(4.0);
+    s.scenario.registration.pivot_sd_mm = 0.5;
+    let r = run1(&s, 1);
+    let t = r.errors_as_tracked.unwrap();
+    // The controller steers its believed burr onto the path: the truth moves off by the error,
+    // the tracker's record (the same belief) does not.
+    assert!(
+        r.errors.combined_mm > base.errors.combined_mm + 0.2,
+        "{} vs {}",
+        r.errors.combined_mm,
+        base.errors.combined_mm
+    );
+    let tb = base.errors_as_tracked.unwrap();
+    assert!((t.combined_mm - tb.combined_mm).abs() < 0.05, "{t:?} vs {tb:?}");
+}
+
+#[test]
+fn a_probe_registration_error_moves_the_assisted_path_off_the_drawn_line() {
+    let base = run1(&ideal(4.0), 1);
+    let mut s = ideal(4.0);
+    // Large enough (the key's bound) that the picks' offset dominates the operator's error.
+    s.scenario.registration.probe_sd_mm = 3.0;
+    // The picks of this trial, and the registered line's mean distance (across the path, in y
+    // and z) from the drawn one over the part the burr covers.
+    let reg = surgbench::sources::Registration::draw(
+        &s.scenario.registration,
+        surgbench::run::Seeds::of(1).registration,
+    );
+    // Q1Q2 runs along x on the block (scenario: (−10, 0, −1) → (10, 0, −1) mm); at the drawn
+    // line's x, the registered line lies off it by (y, z).
+    let (q1, q2) = (
+        Vector3::new(-10e-3, 0.0, -1e-3) + reg.q1,
+        Vector3::new(10e-3, 0.0, -1e-3) + reg.q2,
+    );
+    let offset = |t: f64| {
+        let x = -10e-3 + 20e-3 * t;
+        let p = q1 + (q2 - q1) * ((x - q1.x) / (q2.x - q1.x));
+        p.y.hypot(p.z + 1e-3) * 1e3
+    };
+    let covered = 4.0 * 2.0 / 20.0; // 4 s at 2 mm/s of the 20 mm path
+    let mean_offset = (0..100)
+        .map(|k| offset(covered * (k as f64 + 0.5) / 100.0))
+        .sum::<f64>()
+        / 100.0;
+    assert!(mean_offset > 0.1, "this seed's picks: {reg:?}");
+    let r = run1(&s, 1);
+    // The robot follows the registered path: the truth is off by about the picks' offset (less
+    // a little: the offset adds to the operator's error as a vector) …
+    let extra = r.errors.combined_mm - base.errors.combined_mm;
+    assert!(
+        extra > 0.7 * mean_offset && extra < mean_offset + 0.1,
+        "true error {} vs {} with the picks {mean_offset} mm off",
+        r.errors.combined_mm,
+        base.errors.combined_mm
+    );
+    // … while against the registered path it stays close to before (a steeper path costs the
+    // robot a little): the paper's measurement hardly sees the registration.
+    let (t, tb) = (r.errors_as_tracked.unwrap(), base.errors_as_tracked.unwrap());
+    assert!(
+        (t.combined_mm - tb.combined_mm).abs() < 0.1 * extra,
+        "{t:?} vs {tb:?}"
+    );
+}
+
+#[test]
+fn the_tracker_s_bias_moves_the_record_by_its_gradient_between_markers() {
+    // A strong short field: the base and bone markers, 0.2 m apart, see different biases.
+    let mut s = ideal(4.0);
+    s.scenario.tracker.bias_rms_m = 1e-3;
+    s.scenario.tracker.bias_length_m = 0.1;
+    let base = run1(&ideal(4.0), 1);
+    let r = run1(&s, 1);
+    assert!(
+        r.errors.combined_mm > base.errors.combined_mm + 0.1,
+        "{} vs {}",
+        r.errors.combined_mm,
+        base.errors.combined_mm
+    );
+}
+
+#[test]
+fn compliance_deflects_the_burr_under_the_cutting_force() {
+    let base = run1(&ideal(4.0), 1);
+    let mut s = ideal(4.0);
+    s.scenario.unit.tool_stiffness_n_per_mm = 2.0; // 1–2 N of cut: 0.5–1 mm of deflection
+    let r = run1(&s, 1);
+    assert!(
+        r.errors.combined_mm > base.errors.combined_mm + 0.1,
+        "{} vs {}",
+        r.errors.combined_mm,
+        base.errors.combined_mm
+    );
+}
+
+#[test]
+fn the_operator_varies_between_trials_as_its_log_sd_says() {
+    let op = common::load("paper_assisted.toml").scenario.operator;
+    let logs: Vec<f64> = (0..4000u64)
+        .map(|k| (op.for_trial(k).tremor_rms_m / op.tremor_rms_m).ln())
+        .collect();
+    let mean = logs.iter().sum::<f64>() / logs.len() as f64;
+    let sd = (logs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / logs.len() as f64).sqrt();
+    assert!((sd - op.tremor_trial_log_sd).abs() < 0.03, "{sd}");
+    assert!(mean.abs() < 0.03, "{mean}");
+    let mut fixed = op.clone();
+    fixed.tremor_trial_log_sd = 0.0;
+    fixed.drift_trial_log_sd = 0.0;
+    assert_eq!(fixed.for_trial(7), fixed);
+}

@@ -1,0 +1,157 @@
+//! The experiment and prediction commands as a user runs them: their JSON, their
+//! reproducibility, and their refusal of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bench(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("the binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("surgbench-exp-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The assisted scenario shortened to `seconds`, written into `dir` (model paths absolute).
+fn short_scenario(dir: &Path, seconds: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("scenarios/paper_assisted.toml")).unwrap();
+    let models = repo().join("models");
+    let text = text
+        .replace("\"../models/", &format!("\"{}/", models.display()))
+        .replace("duration_s = 10.0", &format!("duration_s = {seconds}"));
+    let p = dir.join("short.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn positioning_prints_the_specified_json() {
+    let o = bench(&["experiment", "positioning", "--units", "2", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 8);
+    assert_eq!(points[0]["name"], "P1");
+    assert_eq!(points[0]["target_mm"][2], 178.192);
+    assert!(points.iter().all(|p| p["ap_mm"].as_f64().unwrap() > 0.0));
+    let units = v["units"].as_array().unwrap();
+    assert_eq!(units.len(), 2);
+    assert_eq!(units[0], v["summary"]);
+    assert_ne!(units[0]["max_ap_mm"], units[1]["max_ap_mm"], "two units differ");
+    for k in ["max_ap_mm", "mean_ap_mm", "min_ap_mm"] {
+        assert!(v["summary"][k].as_f64().unwrap() < 1.0, "{k}: the paper's requirement");
+    }
+}
+
+#[test]
+fn workspace_reports_every_axis_and_the_sphere() {
+    let o = bench(&["experiment", "workspace", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let axes = v["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 3);
+    for a in axes {
+        let (m, t) = (a["measured_range_mm"].as_f64().unwrap(), a["true_range_mm"].as_f64().unwrap());
+        assert!(t > 10.0, "{a}");
+        // The tracker's error on a range: two frames' noise and the bias difference.
+        assert!((m - t).abs() < 0.5, "{a}");
+    }
+    let s = &v["sphere"];
+    assert!(s["frames"].as_u64().unwrap() > 100);
+    assert!(s["true_mean_deviation_mm"].as_f64().unwrap() < 0.5, "{s}");
+}
+
+#[test]
+fn calibration_writes_a_file_the_controller_uses() {
+    let dir = tmp("cal");
+    let unit = dir.join("unit.json");
+    let o = bench(&["experiment", "calibration", "--json", "--out", unit.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let before = v["positioning_before"]["summary"]["mean_ap_mm"].as_f64().unwrap();
+    let after = v["positioning_after"]["summary"]["mean_ap_mm"].as_f64().unwrap();
+    assert!(after < 0.5 * before, "{before} → {after}");
+    // The assisted scenario with the calibration.
+    let s = short_scenario(&dir, 2.0);
+    let text = std::fs::read_to_string(&s).unwrap().replace(
+        "burr_diameter_mm = 3.0",
+        &format!("burr_diameter_mm = 3.0\ncalibration = {:?}", unit.display().to_string()),
+    );
+    std::fs::write(&s, text).unwrap();
+    let o = bench(&["run", s.to_str().unwrap(), "--repeats", "1", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // A broken calibration file is refused, naming the file and the key.
+    std::fs::write(&unit, "{\"format\": \"surgbench-calibration/1\"}").unwrap();
+    let o = bench(&["run", s.to_str().unwrap(), "--repeats", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("robot.calibration") && e.contains("unit.json"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn predict_is_reproducible_for_a_seed() {
+    let dir = tmp("pred");
+    let s = short_scenario(&dir, 0.5);
+    let run = |out: &str, seed: &str| {
+        let o = bench(&[
+            "predict",
+            s.to_str().unwrap(),
+            "--samples",
+            "4",
+            "--seeds",
+            "2",
+            "--seed",
+            seed,
+            "--quiet",
+            "--json",
+            "--out",
+            dir.join(out).to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let (a, b, c) = (run("a", "1"), run("b", "1"), run("c", "2"));
+    assert_eq!(a, b, "the same seed gives the same prediction");
+    assert_ne!(a, c, "another hypercube gives another");
+    let v: serde_json::Value = serde_json::from_str(&a).unwrap();
+    for k in ["combined_mm", "depth_mm", "horizontal_mm"] {
+        let (lo, mid, hi) = (
+            v[k]["p05"].as_f64().unwrap(),
+            v[k]["median"].as_f64().unwrap(),
+            v[k]["p95"].as_f64().unwrap(),
+        );
+        assert!(lo <= mid && mid <= hi && lo > 0.0, "{k}: {}", v[k]);
+    }
+    assert!(v["trial_sd_combined_mm"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["sensitivity"].as_array().unwrap().len(), 14);
+    // The generated sweep is a sweep file.
+    assert!(dir.join("a/predict.toml").is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_arguments_are_refused_before_any_work() {
+    for args in [
+        vec!["experiment", "positioning", "--units", "0"],
+        vec!["experiment", "positioning", "--cmm-sd-mm", "-1"],
+        vec!["experiment", "workspace", "no/such.toml"],
+        vec!["predict", "scenarios/paper_assisted.toml", "--samples", "1"],
+        vec!["predict", "no/such.toml"],
+    ] {
+        let o = bench(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(!o.stderr.is_empty());
+    }
+}
