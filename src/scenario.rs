@@ -1095,6 +1095,18 @@ pub fn param_error(file: &Path, _section: &str, e: &crate::disturbance::ParamErr
     UserError::input(e.lines(&file.display().to_string()))
 }
 
+/// Turns every error source of `s` off when it runs in the ideal world (`world = "ideal"`).
+pub fn apply_world(s: &mut Scenario) {
+    use crate::sources::{RegistrationSection, WorldKind};
+    if s.world == WorldKind::Ideal {
+        s.unit = s.unit.ideal();
+        s.registration = RegistrationSection::ideal();
+        s.tracker.bias_rms_m = 0.0;
+        s.operator.tremor_trial_log_sd = 0.0;
+        s.operator.drift_trial_log_sd = 0.0;
+    }
+}
+
 /// Every key of a scenario file, in the order of the documentation: the top level, then each
 /// section.
 pub fn all_keys() -> Vec<&'static Key> {
@@ -1312,7 +1324,7 @@ pub fn parse_table(
                 (None, true) => crate::models::handheld_geometry_of(&urdf_path).ok(),
                 (None, false) => None,
             };
-            match crate::experiment::calibration::read_calibration(&path, nominal.as_ref()) {
+            match crate::sources::calibration::read_calibration(&path, nominal.as_ref()) {
                 Ok(k) => Some(k),
                 Err(why) => {
                     problems.push(file_problem(

@@ -95,7 +95,10 @@ fn a_unit_s_world_follows_its_own_kinematics_not_the_nominal_ones() {
         far = far.max((fk - p).norm());
     }
     assert!(far > 0.1e-3, "the unit should be far from nominal: {far}");
-    assert!(worst < 2e-6, "the world differs from the unit's kinematics by {worst} m");
+    assert!(
+        worst < 2e-6,
+        "the world differs from the unit's kinematics by {worst} m"
+    );
 }
 
 #[test]
@@ -142,10 +145,18 @@ fn calibration_recovers_injected_parameters() {
     for i in 0..id.names.len() {
         let err = (id.identified[i] - id.truth[i]).abs();
         if id.names[i].starts_with('c') {
-            assert!(err < 0.1 * u.tolerance_mm * 1e-3, "{}: error {err}", id.names[i]);
+            assert!(
+                err < 0.1 * u.tolerance_mm * 1e-3,
+                "{}: error {err}",
+                id.names[i]
+            );
         }
         if calibration::is_identified(i) {
-            assert!(err < 4.0 * id.predicted_sd[i], "{}: error {err}", id.names[i]);
+            assert!(
+                err < 4.0 * id.predicted_sd[i],
+                "{}: error {err}",
+                id.names[i]
+            );
         }
     }
     // The pose set identifies every parameter it fits: the Jacobian has full rank.
@@ -187,7 +198,10 @@ fn a_pivot_error_moves_the_true_path_but_not_the_tracked_one() {
         base.errors.combined_mm
     );
     let tb = base.errors_as_tracked.unwrap();
-    assert!((t.combined_mm - tb.combined_mm).abs() < 0.05, "{t:?} vs {tb:?}");
+    assert!(
+        (t.combined_mm - tb.combined_mm).abs() < 0.05,
+        "{t:?} vs {tb:?}"
+    );
 }
 
 #[test]
@@ -231,7 +245,10 @@ fn a_probe_registration_error_moves_the_assisted_path_off_the_drawn_line() {
     );
     // … while against the registered path it stays close to before (a steeper path costs the
     // robot a little): the paper's measurement hardly sees the registration.
-    let (t, tb) = (r.errors_as_tracked.unwrap(), base.errors_as_tracked.unwrap());
+    let (t, tb) = (
+        r.errors_as_tracked.unwrap(),
+        base.errors_as_tracked.unwrap(),
+    );
     assert!(
         (t.combined_mm - tb.combined_mm).abs() < 0.1 * extra,
         "{t:?} vs {tb:?}"
@@ -282,4 +299,27 @@ fn the_operator_varies_between_trials_as_its_log_sd_says() {
     fixed.tremor_trial_log_sd = 0.0;
     fixed.drift_trial_log_sd = 0.0;
     assert_eq!(fixed.for_trial(7), fixed);
+}
+
+/// Every prior `surgbench predict` samples is a scenario key whose default lies in it.
+#[test]
+fn every_prior_names_a_scenario_key_and_its_default_lies_in_range() {
+    let keys = surgbench::scenario::all_keys();
+    for p in surgbench::sources::PRIORS {
+        let k = keys
+            .iter()
+            .find(|k| k.key == p.key)
+            .unwrap_or_else(|| panic!("{} is not a scenario key", p.key));
+        assert!(p.lo < p.hi, "{}", p.key);
+        if let Ok(d) = k.default.parse::<f64>() {
+            assert!(
+                (p.lo..=p.hi).contains(&d) || p.is_seed(),
+                "{}: default {d} outside the prior {}–{}",
+                p.key,
+                p.lo,
+                p.hi
+            );
+        }
+        assert!(p.at(0.0) >= p.lo * (1.0 - 1e-12) && p.at(0.999_999) <= p.hi * (1.0 + 1e-12));
+    }
 }

@@ -48,9 +48,15 @@ fn positioning_prints_the_specified_json() {
     let units = v["units"].as_array().unwrap();
     assert_eq!(units.len(), 2);
     assert_eq!(units[0], v["summary"]);
-    assert_ne!(units[0]["max_ap_mm"], units[1]["max_ap_mm"], "two units differ");
+    assert_ne!(
+        units[0]["max_ap_mm"], units[1]["max_ap_mm"],
+        "two units differ"
+    );
     for k in ["max_ap_mm", "mean_ap_mm", "min_ap_mm"] {
-        assert!(v["summary"][k].as_f64().unwrap() < 1.0, "{k}: the paper's requirement");
+        assert!(
+            v["summary"][k].as_f64().unwrap() < 1.0,
+            "{k}: the paper's requirement"
+        );
     }
 }
 
@@ -62,7 +68,10 @@ fn workspace_reports_every_axis_and_the_sphere() {
     let axes = v["axes"].as_array().unwrap();
     assert_eq!(axes.len(), 3);
     for a in axes {
-        let (m, t) = (a["measured_range_mm"].as_f64().unwrap(), a["true_range_mm"].as_f64().unwrap());
+        let (m, t) = (
+            a["measured_range_mm"].as_f64().unwrap(),
+            a["true_range_mm"].as_f64().unwrap(),
+        );
         assert!(t > 10.0, "{a}");
         // The tracker's error on a range: two frames' noise and the bias difference.
         assert!((m - t).abs() < 0.5, "{a}");
@@ -76,17 +85,30 @@ fn workspace_reports_every_axis_and_the_sphere() {
 fn calibration_writes_a_file_the_controller_uses() {
     let dir = tmp("cal");
     let unit = dir.join("unit.json");
-    let o = bench(&["experiment", "calibration", "--json", "--out", unit.to_str().unwrap()]);
+    let o = bench(&[
+        "experiment",
+        "calibration",
+        "--json",
+        "--out",
+        unit.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let before = v["positioning_before"]["summary"]["mean_ap_mm"].as_f64().unwrap();
-    let after = v["positioning_after"]["summary"]["mean_ap_mm"].as_f64().unwrap();
+    let before = v["positioning_before"]["summary"]["mean_ap_mm"]
+        .as_f64()
+        .unwrap();
+    let after = v["positioning_after"]["summary"]["mean_ap_mm"]
+        .as_f64()
+        .unwrap();
     assert!(after < 0.5 * before, "{before} → {after}");
     // The assisted scenario with the calibration.
     let s = short_scenario(&dir, 2.0);
     let text = std::fs::read_to_string(&s).unwrap().replace(
         "burr_diameter_mm = 3.0",
-        &format!("burr_diameter_mm = 3.0\ncalibration = {:?}", unit.display().to_string()),
+        &format!(
+            "burr_diameter_mm = 3.0\ncalibration = {:?}",
+            unit.display().to_string()
+        ),
     );
     std::fs::write(&s, text).unwrap();
     let o = bench(&["run", s.to_str().unwrap(), "--repeats", "1", "--json"]);
@@ -96,7 +118,10 @@ fn calibration_writes_a_file_the_controller_uses() {
     let o = bench(&["run", s.to_str().unwrap(), "--repeats", "1"]);
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("robot.calibration") && e.contains("unit.json"), "{e}");
+    assert!(
+        e.contains("robot.calibration") && e.contains("unit.json"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -151,7 +176,12 @@ fn bad_arguments_are_refused_before_any_work() {
         vec!["predict", "no/such.toml"],
     ] {
         let o = bench(&args);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(!o.stderr.is_empty());
     }
 }

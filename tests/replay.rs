@@ -19,7 +19,12 @@ fn scenario_with_replay(d: &Path, kind: &str, csv: &str) -> PathBuf {
         .replace("kind = \"virtual_fixture\"", &format!("kind = \"{kind}\""))
         .replace("duration_s = 10.0", "duration_s = 4.0")
         .replace("repeats = 5", "repeats = 1")
-        .replace("[robot]", "hand_replay = \"hand.csv\"\n\n[robot]");
+        // The ideal world: the fixture's removal of the hand's offset, without the registration
+        // errors of a real experiment on top.
+        .replace(
+            "[robot]",
+            "hand_replay = \"hand.csv\"\nworld = \"ideal\"\n\n[robot]",
+        );
     std::fs::write(d.join("hand.csv"), csv).unwrap();
     let f = d.join(format!("{kind}.toml"));
     std::fs::write(&f, text).unwrap();

@@ -79,6 +79,7 @@ fn serde_keys() -> Vec<String> {
     s.robot.r_mm = Some(20.0);
     s.robot.big_r_mm = Some(38.0);
     s.robot.l_mm = Some(53.0);
+    s.robot.calibration = Some("unit.json".into());
     s.bone.specific_energy_j_per_mm3 = Some(2.5e-4);
     s.bone.friction_coefficient = Some(0.3);
     if let Some(t) = s.teleop.as_mut() {

@@ -518,14 +518,16 @@ fn a_sweep_crosses_designs_and_records_the_first_seed_of_each_cell() {
         let rrd = out.join(format!("rrd/cell-{c:04}.rrd"));
         assert!(read(&rrd).len() > 1000, "{}", rrd.display());
     }
-    // One cached model per geometry, the prototype's equal to the committed one.
-    let models: Vec<PathBuf> = cache
+    // One cached model per geometry, the prototype's equal to the committed one, and one per
+    // unit as built of each geometry (unit 1 of the default tolerance class).
+    let (units, models): (Vec<PathBuf>, Vec<PathBuf>) = cache
         .join("models")
         .read_dir()
         .unwrap()
         .map(|e| e.unwrap().path())
-        .collect();
+        .partition(|p| p.to_string_lossy().contains("-unit1-"));
     assert_eq!(models.len(), 2, "{models:?}");
+    assert_eq!(units.len(), 2, "{units:?}");
     let proto = models
         .iter()
         .find(|p| {

@@ -148,7 +148,10 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
     // Motors barely stronger than the arm's weight (1.25 N·m at the joints; the weight puts up to
     // about 1.2 N·m on J2 at the path's far end), the shipped fixture: the saturation must engage,
     // and every commanded torque still stay within the limits at every step.
+    // The ideal world's operator (the calibrated one every trial), as when the motors were
+    // chosen to saturate on this path; a trial's own operator may drift less.
     let mut s = load("teleop_haptic.toml");
+    s.scenario.world = surgbench::sources::WorldKind::Ideal;
     s.scenario
         .master
         .as_mut()
@@ -192,7 +195,10 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
 /// metrics and in the table. (The shipped scenarios never trip it: see the runs above.)
 #[test]
 fn an_unstable_haptic_loop_is_detected_and_reported() {
+    // The ideal world: a unit as built or a trial's operator may set the loop off already in
+    // the positioning phase, before the measured pass this test times.
     let mut s = load("teleop_haptic.toml");
+    s.scenario.world = surgbench::sources::WorldKind::Ideal;
     s.scenario.duration_s = 6.0;
     s.scenario.repeats = 3;
     let t = s.scenario.teleop.as_mut().unwrap();

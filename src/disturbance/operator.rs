@@ -135,8 +135,8 @@ impl OperatorParams {
         if self.tremor_trial_log_sd == 0.0 && self.drift_trial_log_sd == 0.0 {
             return self.clone();
         }
-        let mut rng = <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed);
-        let mut gauss = crate::disturbance::Gaussian::default();
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let mut gauss = Gaussian::default();
         let zt = gauss.sample(&mut rng);
         let zd = gauss.sample(&mut rng);
         let mut p = self.clone();

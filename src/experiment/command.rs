@@ -117,7 +117,10 @@ fn run_workspace(a: &WorkspaceArgs) -> Result<(), UserError> {
     if a.unit.json {
         return print_json(&r);
     }
-    crate::outln!("workspace of unit {} (measured by the tracker)", r.unit_seed);
+    crate::outln!(
+        "workspace of unit {} (measured by the tracker)",
+        r.unit_seed
+    );
     crate::outln!(
         "{:<5} {:>22}  {:>14}  {:>10}  limited by",
         "axis",
@@ -166,7 +169,12 @@ pub fn positioning_over_units(
             let mut sk = s.clone();
             sk.scenario.unit.seed = first.wrapping_add(k as u64);
             let model = Model::compile(&sk)?;
-            positioning::run_unit(&model, &model.kinematics, cmm_sd_mm, seed.wrapping_add(k as u64))
+            positioning::run_unit(
+                &model,
+                &model.kinematics,
+                cmm_sd_mm,
+                seed.wrapping_add(k as u64),
+            )
         })
         .collect()
 }
@@ -207,7 +215,13 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
         first.summary.unit_seed,
         a.cmm_sd_mm
     );
-    crate::outln!("{:<4} {:>28}  {:>9}  {:>14}", "", "target mm", "A_p mm", "repeat. mm");
+    crate::outln!(
+        "{:<4} {:>28}  {:>9}  {:>14}",
+        "",
+        "target mm",
+        "A_p mm",
+        "repeat. mm"
+    );
     for p in &first.points {
         crate::outln!(
             "{:<4} ({:>7.3}, {:>7.3}, {:>8.3})  {:>9.4}  {:>14.4}",
@@ -264,12 +278,8 @@ fn run_calibration(a: &CalibrationArgs) -> Result<(), UserError> {
     let (k, id) = calibration::identify(&model.geometry, &data, sd, links, &model.truth)
         .map_err(|e| UserError::input(format!("calibration: {e}")))?;
     let before = positioning::run_unit(&model, &model.kinematics, a.cmm_sd_mm, a.unit.seed)?;
-    let after = positioning::run_unit(
-        &model,
-        &Kinematics::Identified(k),
-        a.cmm_sd_mm,
-        a.unit.seed,
-    )?;
+    let after =
+        positioning::run_unit(&model, &Kinematics::Identified(k), a.cmm_sd_mm, a.unit.seed)?;
     if let Some(out) = &a.out {
         let f = calibration::CalibrationFile::of(&k, &model.geometry);
         let text = serde_json::to_string_pretty(&f)

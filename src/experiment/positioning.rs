@@ -174,7 +174,9 @@ pub fn plot(path: &std::path::Path, r: &Report) -> anyhow::Result<()> {
             .x_labels(3)
             .x_label_formatter(&|x| {
                 let i = x.round() as usize;
-                stats.get(i).map_or(String::new(), |s| format!("{} A_p", s.0))
+                stats
+                    .get(i)
+                    .map_or(String::new(), |s| format!("{} A_p", s.0))
             })
             .y_desc("A_p (mm)")
             .draw()?;

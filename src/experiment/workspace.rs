@@ -199,4 +199,3 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
         },
     })
 }
-

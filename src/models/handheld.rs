@@ -259,7 +259,12 @@ impl Layout {
             link_len: std::array::from_fn(|i| b.link_length(i)),
             platform_rpy: rpy((rs[0] * rl[0]).inverse()),
             platform_ball: std::array::from_fn(|i| {
-                SIDES.map(|(_, sign)| (a_pt[i] + n_a(i) * (sign * half) - frame0, rpy(rs[i] * rl[i])))
+                SIDES.map(|(_, sign)| {
+                    (
+                        a_pt[i] + n_a(i) * (sign * half) - frame0,
+                        rpy(rs[i] * rl[i]),
+                    )
+                })
             }),
             tool_xyz: centre - frame0,
             burr_xyz: b.burr_offset(),
@@ -624,7 +629,9 @@ pub fn handheld_as_built(b: &BuiltGeometry, what: &str) -> Result<(String, Vec<M
     let s = spec(
         &b.nominal,
         &Layout::built(b)?,
-        Some(format!("As built: {what}; the joint origins hold the unit's deviations.")),
+        Some(format!(
+            "As built: {what}; the joint origins hold the unit's deviations."
+        )),
     );
     Ok((s.render(), s.meshes()))
 }

@@ -126,15 +126,7 @@ pub fn sweep_text(scenario: &Path, samples: usize, seeds: u64, seed: u64) -> Str
     let keys: Vec<&str> = PRIORS.iter().map(|p| p.key).collect();
     let rows: Vec<toml::Value> = lhs
         .iter()
-        .map(|row| {
-            toml::Value::Array(
-                PRIORS
-                    .iter()
-                    .zip(row)
-                    .map(|(p, u)| value(p, *u))
-                    .collect(),
-            )
-        })
+        .map(|row| toml::Value::Array(PRIORS.iter().zip(row).map(|(p, u)| value(p, *u)).collect()))
         .collect();
     let mut axes = toml::Table::new();
     axes.insert(keys.join(", "), toml::Value::Array(rows));
@@ -165,7 +157,11 @@ pub fn sweep_text(scenario: &Path, samples: usize, seeds: u64, seed: u64) -> Str
 }
 
 /// Runs a prediction.
-pub fn run(a: &PredictArgs, interrupt: &'static AtomicBool, on_ctrl_c: fn()) -> Result<(), UserError> {
+pub fn run(
+    a: &PredictArgs,
+    interrupt: &'static AtomicBool,
+    on_ctrl_c: fn(),
+) -> Result<(), UserError> {
     if !(2..=10_000).contains(&a.samples) || !(1..=1000).contains(&a.seeds) {
         return Err(UserError::input(format!(
             "--samples = {}, --seeds = {}: must be 2 ≤ samples ≤ 10000 and 1 ≤ seeds ≤ 1000",
@@ -179,9 +175,10 @@ pub fn run(a: &PredictArgs, interrupt: &'static AtomicBool, on_ctrl_c: fn()) -> 
     let loaded = crate::scenario::load(&a.file)?;
     let scenario = std::fs::canonicalize(&a.file)
         .map_err(|e| UserError::input(format!("{}: {e}", a.file.display())))?;
-    let out = a.out.clone().unwrap_or_else(|| {
-        Path::new("results").join(format!("predict-{}", loaded.scenario.name))
-    });
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("results").join(format!("predict-{}", loaded.scenario.name)));
     std::fs::create_dir_all(&out)
         .map_err(|e| UserError::failure(format!("{}: {e}", out.display())))?;
     let sweep_file = out.join("predict.toml");
@@ -280,7 +277,10 @@ fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction
             u,
             truth,
             tracked,
-            crossings: m.get("safety_crossings").and_then(|v| v.as_u64()).unwrap_or(0),
+            crossings: m
+                .get("safety_crossings")
+                .and_then(|v| v.as_u64())
+                .unwrap_or(0),
         });
     }
     let n_samples = runs.iter().map(|r| r.sample + 1).max().unwrap_or(0);
@@ -315,19 +315,17 @@ fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction
         .iter()
         .enumerate()
         .map(|(j, p)| {
-            let x: Vec<f64> = us.iter().map(|u| u.get(j).copied().unwrap_or(0.0)).collect();
+            let x: Vec<f64> = us
+                .iter()
+                .map(|u| u.get(j).copied().unwrap_or(0.0))
+                .collect();
             Sensitivity {
                 parameter: p.key.into(),
                 prior: [p.lo, p.hi],
                 log: p.log,
-                first_order_index: stats::first_order_index(&x, &truth_means, bins)
+                first_order_index: stats::first_order_index(&x, &truth_means, bins).unwrap_or(0.0),
+                first_order_index_as_tracked: stats::first_order_index(&x, &tracked_means, bins)
                     .unwrap_or(0.0),
-                first_order_index_as_tracked: stats::first_order_index(
-                    &x,
-                    &tracked_means,
-                    bins,
-                )
-                .unwrap_or(0.0),
                 source: p.source.into(),
             }
         })
@@ -370,8 +368,16 @@ pub fn table(p: &Prediction) -> String {
     let _ = writeln!(s, "{:<34} {:>24} {:>24}", "", "true", "as tracked (paper)");
     for (name, t, k) in [
         ("depth, per trial", &p.depth_mm, &p.as_tracked.depth_mm),
-        ("horizontal, per trial", &p.horizontal_mm, &p.as_tracked.horizontal_mm),
-        ("combined, per trial", &p.combined_mm, &p.as_tracked.combined_mm),
+        (
+            "horizontal, per trial",
+            &p.horizontal_mm,
+            &p.as_tracked.horizontal_mm,
+        ),
+        (
+            "combined, per trial",
+            &p.combined_mm,
+            &p.as_tracked.combined_mm,
+        ),
         (
             "combined, mean of the seeds",
             &p.experiment_mean_combined_mm,
@@ -396,13 +402,22 @@ pub fn table(p: &Prediction) -> String {
         p.samples,
         2.0 / (p.samples as f64).sqrt()
     );
-    let _ = writeln!(s, "{:<32} {:>22} {:>8} {:>10}", "parameter", "prior", "S1", "S1 tracked");
+    let _ = writeln!(
+        s,
+        "{:<32} {:>22} {:>8} {:>10}",
+        "parameter", "prior", "S1", "S1 tracked"
+    );
     for x in &p.sensitivity {
         let _ = writeln!(
             s,
             "{:<32} {:>22} {:>8.3} {:>10.3}",
             x.parameter,
-            format!("{:.3e}–{:.3e}{}", x.prior[0], x.prior[1], if x.log { " log" } else { "" }),
+            format!(
+                "{:.3e}–{:.3e}{}",
+                x.prior[0],
+                x.prior[1],
+                if x.log { " log" } else { "" }
+            ),
             x.first_order_index,
             x.first_order_index_as_tracked
         );

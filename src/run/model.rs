@@ -12,8 +12,8 @@ use crate::scenario::{
     LoadedScenario,
 };
 use crate::sensors::Encoder;
-use crate::world::{SolverSettings, Urdf};
 use crate::sources::unit::{BuiltGeometry, Deviations};
+use crate::world::{SolverSettings, Urdf};
 use controller::asbuilt::AsBuilt;
 use controller::fixture::{CommandLimits, Kinematics, PlannedPath, ToolModel};
 use controller::handheld::HandheldGeometry;
@@ -198,7 +198,7 @@ impl Model {
     /// bone. Errors name the scenario file, the key and the model file.
     pub fn compile(s: &LoadedScenario) -> Result<Model, UserError> {
         let mut effective = s.clone();
-        crate::sources::apply_world(&mut effective.scenario);
+        crate::scenario::apply_world(&mut effective.scenario);
         let s = &effective;
         let sc = &s.scenario;
         let robot =

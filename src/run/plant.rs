@@ -129,11 +129,7 @@ impl Plant {
             bone: model.bone.clone(),
             cutting: CuttingForce::new(model.cutting),
             master: None,
-            compliance: s
-                .scenario
-                .unit
-                .deflects()
-                .then(|| s.scenario.unit.clone()),
+            compliance: s.scenario.unit.deflects().then(|| s.scenario.unit.clone()),
         })
     }
 

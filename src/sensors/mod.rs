@@ -4,8 +4,8 @@
 //! Both are seeded and deterministic, allocate only at construction, and work in SI units with
 //! nalgebra types.
 
-pub mod encoder;
 pub mod bias;
+pub mod encoder;
 pub mod tracker;
 
 pub use crate::disturbance::ParamError;

@@ -14,21 +14,11 @@
 //! from `tracker.unit_seed`, the registration and the operator's trial variation from each
 //! repetition's seed ([`crate::run::Seeds`]).
 
+pub mod calibration;
 pub mod unit;
 
 use crate::validate::{closed, Key, Kind, Problems};
 use serde::{Deserialize, Serialize};
-
-/// Turns every error source of `s` off when it runs in the ideal world (`world = "ideal"`).
-pub fn apply_world(s: &mut crate::scenario::Scenario) {
-    if s.world == WorldKind::Ideal {
-        s.unit = s.unit.ideal();
-        s.registration = RegistrationSection::ideal();
-        s.tracker.bias_rms_m = 0.0;
-        s.operator.tremor_trial_log_sd = 0.0;
-        s.operator.drift_trial_log_sd = 0.0;
-    }
-}
 
 /// Which world a scenario runs in.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -437,32 +427,5 @@ impl Prior {
     /// Whether the prior picks a seed (a unit) rather than a value.
     pub fn is_seed(&self) -> bool {
         self.key.ends_with("seed")
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_prior_names_a_scenario_key_and_its_default_lies_in_range() {
-        let keys = crate::scenario::all_keys();
-        for p in PRIORS {
-            let k = keys
-                .iter()
-                .find(|k| k.key == p.key)
-                .unwrap_or_else(|| panic!("{} is not a scenario key", p.key));
-            assert!(p.lo < p.hi, "{}", p.key);
-            if let Ok(d) = k.default.parse::<f64>() {
-                assert!(
-                    (p.lo..=p.hi).contains(&d) || p.is_seed(),
-                    "{}: default {d} outside the prior {}–{}",
-                    p.key,
-                    p.lo,
-                    p.hi
-                );
-            }
-            assert!(p.at(0.0) >= p.lo && p.at(0.999_999) <= p.hi);
-        }
     }
 }

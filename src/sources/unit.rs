@@ -195,7 +195,10 @@ mod tests {
         let u = UnitSection::default();
         let d = Deviations::draw(&u);
         assert_eq!(d, Deviations::draw(&u));
-        let other = Deviations::draw(&UnitSection { seed: 2, ..u.clone() });
+        let other = Deviations::draw(&UnitSection {
+            seed: 2,
+            ..u.clone()
+        });
         assert_ne!(d, other);
         for i in 0..3 {
             assert!(d.db[i].amax() <= 0.02e-3 && d.dl[i].abs() <= 0.02e-3);

@@ -71,8 +71,10 @@ fn rate_and_latency_of_delivered_samples() {
 
 #[test]
 fn static_and_dynamic_noise_have_the_documented_sd() {
+    // The white noise alone (the unit's bias is tested below).
     let p = TrackerParams {
         dropout_probability: 0.0,
+        bias_rms_m: 0.0,
         ..TrackerParams::default()
     };
     // Static: calls at 100 Hz hit every frame time exactly.
@@ -283,4 +285,36 @@ fn validation_names_the_field() {
     assert!(e.to_string().contains("rate"), "{e}");
     let p: TrackerParams = serde_json::from_str(r#"{"rate_hz": 40}"#).unwrap();
     assert_eq!(p.latency_s, 0.0142);
+}
+
+#[test]
+fn a_static_marker_is_measured_off_by_the_unit_s_bias_there() {
+    let p = TrackerParams {
+        dropout_probability: 0.0,
+        rotation_noise_sd_rad: 0.0,
+        ..TrackerParams::default()
+    };
+    let truth = pose(0.0);
+    let out = run(p.clone(), 3, 0.01, 200.0, |_| truth);
+    let want = p
+        .bias_field()
+        .marker_pose(&truth, &crate::sensors::bias::DEFAULT_FIDUCIALS_M);
+    let bias = want.translation.vector - truth.translation.vector;
+    assert!(
+        bias.norm() > 1e-5,
+        "the default unit has a bias here: {bias}"
+    );
+    for i in 0..3 {
+        let e: Vec<f64> = out
+            .iter()
+            .map(|(_, s)| s.base.unwrap().translation.vector[i] - truth.translation.vector[i])
+            .collect();
+        let (m, _) = mean_sd(&e);
+        // The mean error is the bias (the noise averages out over 4000 frames: sd 0.4 µm).
+        assert!(
+            (m - bias[i]).abs() < 2e-6,
+            "axis {i}: mean {m}, bias {}",
+            bias[i]
+        );
+    }
 }
