@@ -247,11 +247,7 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
             v.sort_by(f64::total_cmp);
             crate::predict::stats::interval(&v)
         };
-        for (name, f) in [
-            ("max", (|s| s.max_ap_mm) as fn(&positioning::Summary) -> f64),
-            ("mean", |s| s.mean_ap_mm),
-            ("min", |s| s.min_ap_mm),
-        ] {
+        for (name, f) in positioning::STATS {
             let i = col(f);
             crate::outln!(
                 "over {} units, {name} A_p: median {:.4} mm, 5–95 % {:.4}–{:.4} mm",

@@ -139,14 +139,20 @@ pub struct Report {
     pub kinematics: String,
 }
 
+/// A statistic of a unit's summary, by name.
+pub type Stat = (&'static str, fn(&Summary) -> f64);
+
+/// The summary's statistics: max, mean and min A_p.
+pub const STATS: [Stat; 3] = [
+    ("max", |s| s.max_ap_mm),
+    ("mean", |s| s.mean_ap_mm),
+    ("min", |s| s.min_ap_mm),
+];
+
 /// A PNG of the units' max, mean and min A_p (one dot per unit per statistic).
 pub fn plot(path: &std::path::Path, r: &Report) -> anyhow::Result<()> {
     use plotters::prelude::*;
-    let stats: [(&str, fn(&Summary) -> f64); 3] = [
-        ("max", |s| s.max_ap_mm),
-        ("mean", |s| s.mean_ap_mm),
-        ("min", |s| s.min_ap_mm),
-    ];
+    let stats = STATS;
     let top = r
         .units
         .iter()
