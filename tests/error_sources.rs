@@ -255,16 +255,15 @@ fn a_probe_registration_error_moves_the_assisted_path_off_the_drawn_line() {
     );
 }
 
-#[test]
-fn the_tracker_s_bias_moves_the_record_by_its_gradient_between_markers() {
-    // A strong short field: the base and bone markers, 0.2 m apart, see different biases.
-    let mut s = ideal(4.0);
-    s.scenario.tracker.bias_rms_m = 1e-3;
-    s.scenario.tracker.bias_length_m = 0.1;
+/// Runs seed 1 of the ideal world with `change` applied and asserts that the true combined
+/// error rises by more than `by_mm`.
+fn raises_the_true_error(change: impl FnOnce(&mut surgbench::scenario::Scenario), by_mm: f64) {
     let base = run1(&ideal(4.0), 1);
+    let mut s = ideal(4.0);
+    change(&mut s.scenario);
     let r = run1(&s, 1);
     assert!(
-        r.errors.combined_mm > base.errors.combined_mm + 0.1,
+        r.errors.combined_mm > base.errors.combined_mm + by_mm,
         "{} vs {}",
         r.errors.combined_mm,
         base.errors.combined_mm
@@ -272,17 +271,21 @@ fn the_tracker_s_bias_moves_the_record_by_its_gradient_between_markers() {
 }
 
 #[test]
-fn compliance_deflects_the_burr_under_the_cutting_force() {
-    let base = run1(&ideal(4.0), 1);
-    let mut s = ideal(4.0);
-    s.scenario.unit.tool_stiffness_n_per_mm = 2.0; // 1–2 N of cut: 0.5–1 mm of deflection
-    let r = run1(&s, 1);
-    assert!(
-        r.errors.combined_mm > base.errors.combined_mm + 0.1,
-        "{} vs {}",
-        r.errors.combined_mm,
-        base.errors.combined_mm
+fn the_tracker_s_bias_moves_the_record_by_its_gradient_between_markers() {
+    // A strong short field: the base and bone markers, 0.2 m apart, see different biases.
+    raises_the_true_error(
+        |s| {
+            s.tracker.bias_rms_m = 1e-3;
+            s.tracker.bias_length_m = 0.1;
+        },
+        0.1,
     );
+}
+
+#[test]
+fn compliance_deflects_the_burr_under_the_cutting_force() {
+    // 1–2 N of cut against 2 N/mm: 0.5–1 mm of deflection.
+    raises_the_true_error(|s| s.unit.tool_stiffness_n_per_mm = 2.0, 0.1);
 }
 
 #[test]
