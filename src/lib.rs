@@ -39,6 +39,7 @@ pub mod run;
 pub mod scenario;
 pub mod sensors;
 pub mod sources;
+pub mod spectrum;
 pub mod sweep;
 pub mod validate;
 pub mod world;

@@ -25,6 +25,10 @@ pub struct RunResult {
     /// path as the probe registered it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub errors_as_tracked: Option<PathErrors>,
+    /// Attenuation (dB) of the tremor band (6–12 Hz) from the handle's motion to the burr's
+    /// (Welch spectra, [`crate::spectrum`]; handheld runs of at least 1.024 s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tremor_attenuation_db: Option<f64>,
     /// Bone removed (mm³).
     pub removed_volume_mm3: f64,
     /// Deepest point of the groove below the top face (mm).
@@ -293,6 +297,9 @@ pub struct Metrics {
     /// The errors as the tracker records them, against the registered path of this length
     /// (handheld runs).
     tracked: Option<(ErrorAccumulator, f64)>,
+    /// The handle's and the burr's world positions at every measured step, and the step
+    /// (handheld runs), for the tremor band's attenuation.
+    trajectories: Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>, f64)>,
 }
 
 /// The master's accumulators.
@@ -330,6 +337,7 @@ impl Metrics {
             steps: 0,
             path_expected,
             tracked: None,
+            trajectories: None,
             teleop: torque_limit_nm.map(|limit| TeleopTally {
                 m: TeleopMetrics {
                     torque_limit_nm: [limit; 3],
@@ -344,6 +352,12 @@ impl Metrics {
     /// `path_len_m`.
     pub fn enable_tracked(&mut self, path_len_m: f64) {
         self.tracked = Some((ErrorAccumulator::default(), path_len_m));
+    }
+
+    /// Keeps the handle's and the burr's trajectories (`steps` of `dt`) for the tremor band's
+    /// attenuation.
+    pub fn enable_spectrum(&mut self, steps: usize, dt: f64) {
+        self.trajectories = Some((Vec::with_capacity(steps), Vec::with_capacity(steps), dt));
     }
 
     /// One tracker frame of the burr centre in the registered path's task frame (m).
@@ -383,6 +397,10 @@ impl Metrics {
             seed,
             errors,
             errors_as_tracked: self.tracked.map(|(acc, _)| acc.errors()),
+            tremor_attenuation_db: self
+                .trajectories
+                .as_ref()
+                .and_then(|(h, b, dt)| crate::spectrum::tremor_attenuation_db(h, b, *dt)),
             removed_volume_mm3: bone.removed_volume_m3() * 1e9,
             max_groove_depth_mm: bone.max_groove_depth_m() * 1e3,
             safety_crossings: self.safety.crossings(),
@@ -416,6 +434,10 @@ impl Observer for Metrics {
             self.n_force += 1;
         }
         self.safety.update(f.penetration, f.dt);
+        if let Some((h, b, _)) = &mut self.trajectories {
+            h.push(f.base.translation.vector);
+            b.push(f.burr.coords);
+        }
         // The path errors, the loop error, the slider positions against the closed-form FK.
         let e = &f.burr_task;
         self.acc.add([e.x, e.y, e.z], self.path_len_m);

@@ -244,6 +244,7 @@ fn run(
     );
     if teleop.is_none() {
         metrics.enable_tracked(path_len_registered);
+        metrics.enable_spectrum(rates.steps, dt);
     }
 
     // State carried from tick to tick.
