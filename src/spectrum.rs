@@ -20,7 +20,7 @@ pub const TREMOR_BAND_HZ: [f64; 2] = [6.0, 12.0];
 /// method; `None` if the signal is shorter than one segment.
 pub fn band_power(x: &[Vector3<f64>], dt: f64, band: [f64; 2]) -> Option<f64> {
     let n = SEGMENT;
-    if x.len() < n || !(dt > 0.0) {
+    if x.len() < n || dt.is_nan() || dt <= 0.0 {
         return None;
     }
     let fs = 1.0 / dt;
@@ -37,6 +37,8 @@ pub fn band_power(x: &[Vector3<f64>], dt: f64, band: [f64; 2]) -> Option<f64> {
     let mut seg = vec![0.0; n];
     let mut start = 0;
     while start + n <= x.len() {
+        // The axis indexes the samples' components, not a slice of axes.
+        #[allow(clippy::needless_range_loop)]
         for axis in 0..3 {
             let mean = (0..n).map(|i| x[start + i][axis]).sum::<f64>() / n as f64;
             let slope = (0..n)

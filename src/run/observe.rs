@@ -299,8 +299,11 @@ pub struct Metrics {
     tracked: Option<(ErrorAccumulator, f64)>,
     /// The handle's and the burr's world positions at every measured step, and the step
     /// (handheld runs), for the tremor band's attenuation.
-    trajectories: Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>, f64)>,
+    trajectories: Option<Trajectories>,
 }
+
+/// The handle's and the burr's world positions, and the step (s).
+type Trajectories = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, f64);
 
 /// The master's accumulators.
 #[derive(Default)]
