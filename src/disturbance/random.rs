@@ -21,6 +21,13 @@ impl Gaussian {
         self.spare = Some(r * s);
         r * c
     }
+
+    /// Three N(0, 1) variates (x, y, z drawn in that order) scaled by `sd`: an isotropic
+    /// per-axis error.
+    pub(crate) fn vector3<R: rand::Rng>(&mut self, rng: &mut R, sd: f64) -> nalgebra::Vector3<f64> {
+        let z: [f64; 3] = std::array::from_fn(|_| self.sample(rng));
+        nalgebra::Vector3::from(z) * sd
+    }
 }
 
 /// SplitMix64 finaliser: a stateless hash from a counter to 64 well-mixed bits, for random

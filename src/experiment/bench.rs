@@ -35,9 +35,9 @@ impl<'a> Bench<'a> {
 
     /// The slider encoders (m).
     pub fn encoders(&self) -> Vector3<f64> {
-        let e = &self.model.encoder;
-        let q = self.plant.robot.slider_positions();
-        Vector3::from_fn(|i, _| e.position(e.counts(q[i])))
+        self.model
+            .encoder
+            .read3(&self.plant.robot.slider_positions())
     }
 
     /// Runs the servo towards `q_cmd` for `seconds`, the command ramped at the controller's

@@ -232,7 +232,7 @@ pub fn measure(
             continue;
         };
         let truth = bench.move_to(&q);
-        let noise = nalgebra::Vector3::from_fn(|_, _| gauss.sample(&mut rng)) * cmm_sd_m;
+        let noise = gauss.vector3(&mut rng, cmm_sd_m);
         out.push(Measurement {
             q: bench.encoders(),
             p: truth + noise,
@@ -270,7 +270,7 @@ pub fn synthetic(
         .iter()
         .filter_map(|p| {
             let q = truth.ik(p).ok()?;
-            let noise = nalgebra::Vector3::from_fn(|_, _| gauss.sample(&mut rng)) * cmm_sd_m;
+            let noise = gauss.vector3(&mut rng, cmm_sd_m);
             Some(Measurement { q, p: p + noise })
         })
         .collect()

@@ -96,7 +96,7 @@ pub fn run_unit(
         for _ in 0..REPETITIONS {
             bench.move_to(&home);
             let p = bench.move_to(&q);
-            let noise = Vector3::from_fn(|_, _| gauss.sample(&mut rng)) * (cmm_sd_mm * 1e-3);
+            let noise = gauss.vector3(&mut rng, cmm_sd_mm * 1e-3);
             measured.push(p + noise);
         }
         let mean = measured.iter().sum::<Vector3<f64>>() / measured.len() as f64;

@@ -114,7 +114,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let mut gauss = crate::disturbance::Gaussian::default();
     let mut track = |bench: &Bench<'_>, p_base: &Vector3<f64>| -> Vector3<f64> {
         let w = bench.base_pose() * nalgebra::Point3::from(*p_base);
-        let noise = Vector3::from_fn(|_, _| gauss.sample(&mut rng)) * tp.noise_sd_m;
+        let noise = gauss.vector3(&mut rng, tp.noise_sd_m);
         let m = w.coords + bias.at(&w.coords) + noise;
         (bench.base_pose().inverse() * nalgebra::Point3::from(m)).coords
     };

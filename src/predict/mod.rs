@@ -231,13 +231,16 @@ fn metric(m: &serde_json::Value, block: &str, key: &str) -> Option<f64> {
 
 /// The prediction from a finished prediction's runs.
 fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction, UserError> {
-    let text = std::fs::read_to_string(runs_file)
-        .map_err(|e| UserError::failure(format!("{}: {e}", runs_file.display())))?;
+    use std::io::BufRead;
+    let failure =
+        |e: &dyn std::fmt::Display| UserError::failure(format!("{}: {e}", runs_file.display()));
+    // Line by line, as the sweep engine reads its runs: a large prediction's file stays on disk.
+    let file = std::fs::File::open(runs_file).map_err(|e| failure(&e))?;
     let mut runs = Vec::new();
     let mut diverged = 0;
-    for line in text.lines() {
-        let l: lines::RunLine = serde_json::from_str(line)
-            .map_err(|e| UserError::failure(format!("{}: {e}", runs_file.display())))?;
+    for line in std::io::BufReader::new(file).lines() {
+        let line = line.map_err(|e| failure(&e))?;
+        let l: lines::RunLine = serde_json::from_str(&line).map_err(|e| failure(&e))?;
         let Some(m) = l.metrics.as_ref().filter(|_| l.status == "ok") else {
             diverged += 1;
             continue;

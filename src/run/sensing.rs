@@ -46,7 +46,14 @@ pub struct Sensors {
     pub sliders: Encoder,
     /// The master's encoders (teleoperated runs).
     pub master: Option<MasterEncoders>,
+    /// The slider encoders' readings when each tracker frame in flight was taken (its frame
+    /// time), for the tracker's record of the burr (the paper's protocol).
+    frame_encoders: std::collections::VecDeque<(f64, Vector3<f64>)>,
 }
+
+/// Tracker frames in flight whose encoder readings are kept (latency over frame period, with
+/// room to spare: 14 ms at 20 Hz needs one).
+const FRAMES_IN_FLIGHT: usize = 64;
 
 impl Sensors {
     /// Sensors with the given parts.
@@ -60,22 +67,46 @@ impl Sensors {
             pending: None,
             sliders,
             master,
+            frame_encoders: std::collections::VecDeque::with_capacity(FRAMES_IN_FLIGHT),
         }
     }
 
     /// The tracker at physics time `t` with the true poses of the base and the bone: the sample
-    /// it delivers now, if any (kept for the next controller tick).
+    /// it delivers now, if any (kept for the next controller tick), with the slider encoders'
+    /// readings at the time that sample's frame was taken (`plant` now, when a frame is taken).
     pub fn track(
         &mut self,
         t: f64,
         base: &Isometry3<f64>,
         bone: &Isometry3<f64>,
-    ) -> Option<TrackerSample> {
-        let sample = self.tracker.as_mut()?.step(t, base, bone);
-        if sample.is_some() {
-            self.pending = sample;
+        plant: &Plant,
+    ) -> Option<(TrackerSample, Option<Vector3<f64>>)> {
+        let tracker = self.tracker.as_mut()?;
+        let before = tracker.next_frame_time();
+        let sample = tracker.step(t, base, bone);
+        if tracker.next_frame_time() != before {
+            if self.frame_encoders.len() == FRAMES_IN_FLIGHT {
+                self.frame_encoders.pop_front();
+            }
+            let q = self.sliders.read3(&plant.robot.slider_positions());
+            self.frame_encoders.push_back((before, q));
         }
-        sample
+        let sample = sample?;
+        self.pending = Some(sample);
+        // Frames older than this one were dropped on the way (the queue delivers in order).
+        while self
+            .frame_encoders
+            .front()
+            .is_some_and(|(tk, _)| *tk < sample.t_measured - 1e-9)
+        {
+            self.frame_encoders.pop_front();
+        }
+        let q = self
+            .frame_encoders
+            .front()
+            .filter(|(tk, _)| (tk - sample.t_measured).abs() <= 1e-9)
+            .map(|(_, q)| *q);
+        Some((sample, q))
     }
 
     /// The tracker sample waiting for the controller, taken.
@@ -89,8 +120,6 @@ impl Sensors {
 
     /// The slider encoders' readings (m).
     pub fn slider_encoders(&self, plant: &Plant) -> Vector3<f64> {
-        let q = plant.robot.slider_positions();
-        let e = &self.sliders;
-        Vector3::from_fn(|i, _| e.position(e.counts(q[i])))
+        self.sliders.read3(&plant.robot.slider_positions())
     }
 }

@@ -238,12 +238,8 @@ fn run(
     // The paper's protocol: the trajectory as the tracker records it (its frames of the base
     // and bone markers, the believed tool at the encoders' slider positions when the frame was
     // taken), against the registered path.
-    let (path_len_registered, mut frame_q) = (
-        (registered.q2 - registered.q1).norm(),
-        std::collections::VecDeque::<(f64, Vector3<f64>)>::with_capacity(64),
-    );
     if teleop.is_none() {
-        metrics.enable_tracked(path_len_registered);
+        metrics.enable_tracked((registered.q2 - registered.q1).norm());
         metrics.enable_spectrum(rates.steps, dt);
     }
 
@@ -318,32 +314,12 @@ fn run(
             }
         };
         // 3. The tracker, at its own frame times.
-        let next_frame = sensors.tracker.as_ref().map(|tr| tr.next_frame_time());
-        let sample = sensors.track(t, &plant.robot.base_pose(), &bone_pose);
-        if let (Some(before), Some(tr)) = (next_frame, &sensors.tracker) {
-            if tr.next_frame_time() != before {
-                if frame_q.len() == frame_q.capacity() {
-                    frame_q.pop_front();
-                }
-                frame_q.push_back((before, sensors.slider_encoders(&plant)));
-            }
-        }
-        if let Some(smp) = &sample {
-            while frame_q
-                .front()
-                .is_some_and(|(tk, _)| *tk < smp.t_measured - 1e-9)
-            {
-                frame_q.pop_front();
-            }
-            let q = frame_q
-                .front()
-                .filter(|(tk, _)| (tk - smp.t_measured).abs() <= 1e-9)
-                .map(|(_, q)| *q);
-            if let (true, Some(q), Some(b), Some(bo)) = (measuring, q, smp.base, smp.bone) {
-                if let Ok(p) = tool.burr(&q) {
-                    let task = registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
-                    metrics.observe_tracked([task.x, task.y, task.z]);
-                }
+        let tracked = sensors.track(t, &plant.robot.base_pose(), &bone_pose, &plant);
+        let sample = tracked.map(|(smp, _)| smp);
+        if let (true, Some((smp, Some(q)))) = (measuring, tracked) {
+            if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, tool.burr(&q)) {
+                let task = registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
+                metrics.observe_tracked([task.x, task.y, task.z]);
             }
         }
         // The master's joints as the bodies hold them now (the capstans' joint side).

@@ -77,6 +77,11 @@ impl Encoder {
     pub fn quantise(&self, slider_pos_m: f64) -> f64 {
         self.position(self.counts(slider_pos_m))
     }
+
+    /// The readings of three sliders at positions `q` (m): each quantised.
+    pub fn read3(&self, q: &nalgebra::Vector3<f64>) -> nalgebra::Vector3<f64> {
+        q.map(|x| self.quantise(x))
+    }
 }
 
 #[cfg(test)]

@@ -182,10 +182,7 @@ impl Registration {
         use rand::SeedableRng;
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
         let mut gauss = crate::disturbance::Gaussian::default();
-        let mut v = |sd_mm: f64| {
-            let z: [f64; 3] = std::array::from_fn(|_| gauss.sample(&mut rng));
-            nalgebra::Vector3::from(z) * (sd_mm * 1e-3)
-        };
+        let mut v = |sd_mm: f64| gauss.vector3(&mut rng, sd_mm * 1e-3);
         Registration {
             pivot: v(r.pivot_sd_mm),
             q1: v(r.probe_sd_mm),
