@@ -218,6 +218,11 @@ impl Model {
             &s.urdf_path.display().to_string(),
         )
         .map_err(|e| urdf_error(e.to_string()))?;
+        // The drives are the user's URDF's (a unit as built deviates in its parts, not in its
+        // motors; its generated model below carries the shipped drives).
+        let actuator = robot.extensions.actuators.first().cloned().ok_or_else(|| {
+            urdf_error("the URDF has no surgbench:actuator for the sliders".into())
+        })?;
         // The unit as built: its own model, generated into the cache.
         let built = sc.unit.has_deviations().then(|| BuiltGeometry {
             nominal: geometry,
@@ -240,11 +245,8 @@ impl Model {
         let kinematics = s
             .calibration
             .map_or(Kinematics::Nominal(geometry), Kinematics::Identified);
-        let actuator = robot.extensions.actuators.first().ok_or_else(|| {
-            urdf_error("the URDF has no surgbench:actuator for the sliders".into())
-        })?;
         let servo = &sc.servo;
-        let drive = DriveParams::from_actuator(actuator, servo.velocity_gain_n_s_m);
+        let drive = DriveParams::from_actuator(&actuator, servo.velocity_gain_n_s_m);
         let encoder = Encoder {
             counts_per_rev: servo.encoder_counts_per_rev,
             gear_ratio: actuator.gear_ratio,
