@@ -253,8 +253,22 @@ pub struct ControllerSection {
     /// the handle by a few mrad at 8 Hz).
     #[serde(default = "default_angular_psd")]
     pub angular_accel_psd: f64,
-    /// Longest prediction without a complete tracker sample (s); beyond it the law holds its
-    /// target. Default 0.2.
+    /// The bone marker's constant-velocity filter's white-acceleration density ((m/s²)²/Hz;
+    /// `predictive_fixture`, `imu_fusion`, the guard). The bone is not held by a trembling
+    /// hand: it moves with respiration, SPEC §6's 1.96 ± 1.32 mm at 0.17–0.33 Hz. Default 1e-5:
+    /// the largest of those motions (3.3 mm peak to peak at 0.33 Hz, 5 mm/s² RMS) with its
+    /// waveform's harmonics (×3), 0.015 m/s² RMS, over a 20 Hz frame, σ²·T; a prior 1e-6–1e-3
+    /// (the upper end is the hand's own tremor scaled down tenfold in amplitude).
+    #[serde(default = "default_bone_accel_psd")]
+    pub bone_accel_psd: f64,
+    /// Its angular counterpart ((rad/s²)²/Hz). Default 0.004: the translational density over
+    /// (0.05 m)², a rotation that moves the path 5 cm from the marker as much as the
+    /// translation does (no figure for the vertebra's respiratory rotation); a prior
+    /// 4e-4–0.04.
+    #[serde(default = "default_bone_angular_psd")]
+    pub bone_angular_accel_psd: f64,
+    /// Longest prediction without a sample of the base marker (s); beyond it the law holds
+    /// its target (a bone marker lost that long is held at its last estimate). Default 0.2.
     #[serde(default = "default_horizon")]
     pub horizon_s: f64,
     /// Cut-off (Hz) of the estimator laws' tremor filter along the path (`predictive_fixture`,
@@ -275,6 +289,12 @@ fn default_accel_psd() -> f64 {
 }
 fn default_angular_psd() -> f64 {
     0.1
+}
+fn default_bone_accel_psd() -> f64 {
+    1e-5
+}
+fn default_bone_angular_psd() -> f64 {
+    0.004
 }
 fn default_horizon() -> f64 {
     0.2
@@ -454,6 +474,8 @@ pub const KEYS: &[Key] = &[
     MAX_RATE,
     ACCEL_PSD,
     ANGULAR_PSD,
+    BONE_ACCEL_PSD,
+    BONE_ANGULAR_PSD,
     HORIZON,
     TREMOR_CUTOFF,
     SERVO_RATE,
@@ -616,6 +638,22 @@ const ANGULAR_PSD: Key = Key::number(
     open(0.0),
     closed(1e4),
     "a prior 0.01–1; 1e4 trusts no model at all",
+);
+const BONE_ACCEL_PSD: Key = Key::number(
+    "controller.bone_accel_psd",
+    "(m/s²)²/Hz",
+    "1e-5",
+    open(0.0),
+    closed(100.0),
+    "a prior 1e-6–1e-3 (respiration's acceleration over a frame, SPEC §6); 100 trusts no model at all",
+);
+const BONE_ANGULAR_PSD: Key = Key::number(
+    "controller.bone_angular_accel_psd",
+    "(rad/s²)²/Hz",
+    "0.004",
+    open(0.0),
+    closed(1e4),
+    "a prior 4e-4–0.04; 1e4 trusts no model at all",
 );
 const HORIZON: Key = Key::number(
     "controller.horizon_s",
@@ -961,6 +999,8 @@ impl Scenario {
         p.num(&WORKSPACE, self.controller.workspace_radius_mm);
         p.num(&ACCEL_PSD, self.controller.accel_psd);
         p.num(&ANGULAR_PSD, self.controller.angular_accel_psd);
+        p.num(&BONE_ACCEL_PSD, self.controller.bone_accel_psd);
+        p.num(&BONE_ANGULAR_PSD, self.controller.bone_angular_accel_psd);
         p.num(&HORIZON, self.controller.horizon_s);
         p.num(&TREMOR_CUTOFF, self.controller.tremor_cutoff_hz);
         p.num(&MAX_RATE, self.controller.max_rate_mm_s);

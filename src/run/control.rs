@@ -73,6 +73,8 @@ pub fn estimator_params(model: &Model) -> EstimatorParams {
         rotation_sd_rad: tr.rotation_noise_sd_rad.max(1e-6),
         accel_psd: c.accel_psd,
         angular_accel_psd: c.angular_accel_psd,
+        bone_accel_psd: c.bone_accel_psd,
+        bone_angular_accel_psd: c.bone_angular_accel_psd,
         max_horizon_s: c.horizon_s,
         gyro_noise: imu.gyro_noise().max(1e-7),
         accel_noise: imu.accel_noise().max(1e-6),

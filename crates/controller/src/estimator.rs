@@ -47,6 +47,11 @@ pub struct EstimatorParams {
     pub accel_psd: f64,
     /// Its angular counterpart, (rad/s²)²/Hz.
     pub angular_accel_psd: f64,
+    /// The bone marker's white-acceleration density, (m/s²)²/Hz (the bone moves with
+    /// respiration, not with the hand).
+    pub bone_accel_psd: f64,
+    /// Its angular counterpart, (rad/s²)²/Hz.
+    pub bone_angular_accel_psd: f64,
     /// Longest extrapolation (s): beyond it the estimate is held (tracking lost).
     pub max_horizon_s: f64,
     /// Gyro white noise (rad/s/√Hz).
@@ -59,6 +64,17 @@ pub struct EstimatorParams {
     pub accel_bias_sd: f64,
     /// Correlation time of both biases (s).
     pub bias_time_s: f64,
+}
+
+impl EstimatorParams {
+    /// The parameters of the bone marker's filter: the bone's own process densities.
+    pub fn for_bone(&self) -> EstimatorParams {
+        EstimatorParams {
+            accel_psd: self.bone_accel_psd,
+            angular_accel_psd: self.bone_angular_accel_psd,
+            ..*self
+        }
+    }
 }
 
 /// A scalar constant-velocity Kalman filter: state (x, ẋ) at the last measurement time.
@@ -256,7 +272,12 @@ impl Eskf {
         c
     }
 
-    fn bias_reset(&self, p: &mut Cov) {
+    /// After an innovation `y` the filter could not explain: the biases' covariance reset to
+    /// the jump prior, and the position's widened by the innovation itself, so this sample
+    /// re-anchors the position at once instead of a fraction of the error per frame while the
+    /// new bias keeps integrating (the estimate is then as good as the tracker's sample, not a
+    /// millimetre off for a frame or two).
+    fn bias_reset(&self, p: &mut Cov, y: &SVector<f64, 6>) {
         for i in 9..15 {
             for j in 0..15 {
                 p[(i, j)] = 0.0;
@@ -272,6 +293,9 @@ impl Eskf {
         // The velocity the wrong bias integrated is suspect too.
         for i in 3..6 {
             p[(i, i)] += 1e-4;
+        }
+        for i in 0..3 {
+            p[(i, i)] += y[i] * y[i];
         }
     }
 
@@ -408,7 +432,7 @@ impl Eskf {
         self.last_nis = (y.transpose() * s_inv * y)[(0, 0)];
         if self.last_nis > NIS_RESET {
             self.resets += 1;
-            self.bias_reset(&mut p);
+            self.bias_reset(&mut p, &y);
             s = h * p * h.transpose() + r;
             match s.try_inverse() {
                 Some(i) => s_inv = i,
@@ -473,6 +497,8 @@ pub(crate) mod tests {
             rotation_sd_rad: 2e-4,
             accel_psd: 4e-3,
             angular_accel_psd: 0.1,
+            bone_accel_psd: 1e-5,
+            bone_angular_accel_psd: 0.004,
             max_horizon_s: 0.2,
             gyro_noise: 0.008f64.to_radians(),
             accel_noise: 6.2e-4,
@@ -510,6 +536,40 @@ pub(crate) mod tests {
         assert!((p - v * 0.964).norm() < 1e-7, "{p:?}");
         // And holds beyond its horizon.
         assert_eq!(kf.at(5.0), kf.at(0.95 + 0.2));
+    }
+
+    /// RMS error (m) of a pose filter's 1 kHz estimate of a still marker sampled at 20 Hz with
+    /// `sd` per-axis noise, over the last 5 of 10 s.
+    fn still_marker_error(p: EstimatorParams, sd: f64) -> f64 {
+        let mut kf = PoseKf::new(p);
+        let mut rng = Rng(11);
+        let (mut sum_sq, mut n) = (0.0, 0.0);
+        for k in 0..10_000 {
+            let t = k as f64 * 1e-3;
+            if k % 50 == 0 {
+                let z = Vector3::from_fn(|_, _| rng.normal() * sd);
+                kf.update(t, &Isometry3::from_parts(Translation3::from(z), down()));
+            }
+            if k >= 5_000 {
+                sum_sq += kf.at(t).unwrap().translation.vector.norm_squared() / 3.0;
+                n += 1.0;
+            }
+        }
+        (sum_sq / n).sqrt()
+    }
+
+    #[test]
+    fn the_bone_filter_passes_less_tracker_noise_than_the_hand_filter() {
+        // The bone moves with respiration only: its filter's process density (1e-5) keeps
+        // the 1 kHz estimate of a still marker within the tracker's 67 µm noise, where the
+        // hand's (0.004, for tremor) extrapolates each frame's noise with a noisy velocity and
+        // nearly doubles it (measured: 65 against 119 µm RMS), and passes it into the 6–12 Hz
+        // band of the fixture's target.
+        let sd = 6.7e-5;
+        let bone = still_marker_error(params().for_bone(), sd);
+        let hand = still_marker_error(params(), sd);
+        assert!(bone < 0.6 * hand, "bone filter {bone}, hand filter {hand}");
+        assert!(bone < 1.05 * sd, "bone filter {bone}");
     }
 
     #[test]

@@ -153,7 +153,7 @@ impl Estimator {
     pub fn predictive(p: EstimatorParams) -> Estimator {
         Estimator::Predictive {
             base: Box::new(PoseKf::new(p)),
-            bone: PoseKf::new(p),
+            bone: PoseKf::new(p.for_bone()),
         }
     }
 
@@ -161,7 +161,7 @@ impl Estimator {
     pub fn imu_fusion(p: EstimatorParams) -> Estimator {
         Estimator::ImuFusion {
             base: Box::new(Eskf::new(p)),
-            bone: PoseKf::new(p),
+            bone: PoseKf::new(p.for_bone()),
         }
     }
 
@@ -392,6 +392,8 @@ pub struct VirtualFixture {
     display: Option<Vector3<f64>>,
     saturated: bool,
     last_complete_t: Option<f64>,
+    /// When the base marker was last seen (the estimator laws' freshness).
+    last_base_t: Option<f64>,
     /// The estimator of a law beyond the paper (`None`: the samples as delivered).
     estimator: Option<Estimator>,
     /// The poses acted on at the last recomputation.
@@ -466,6 +468,7 @@ impl VirtualFixture {
             display: None,
             saturated: false,
             last_complete_t: None,
+            last_base_t: None,
             estimator: None,
             estimate: None,
             velocity_offset: None,
@@ -481,8 +484,8 @@ impl VirtualFixture {
     }
 
     /// The same law acting, at every tick, on the poses `estimator` predicts to that tick
-    /// (`predictive_fixture`, `imu_fusion`). Beyond `horizon_s` without a complete tracker
-    /// sample the target is held (the guard, if any, then stops the spindle).
+    /// (`predictive_fixture`, `imu_fusion`). Beyond `horizon_s` without a sample of the base
+    /// marker the target is held (the bone's estimate is held beyond it) (the guard, if any, then stops the spindle).
     pub fn with_estimator(mut self, estimator: Estimator, horizon_s: f64) -> Self {
         self.estimator = Some(estimator);
         self.horizon_s = horizon_s;
@@ -561,7 +564,7 @@ impl VirtualFixture {
         }
     }
 
-    /// Eq. 24 on the poses: the display P_N − target, whether the command saturates, and the
+    /// Eq. 24 on the poses: the display P_N − its projection on the path, whether the command saturates, and the
     /// slider target (`None` where the IK fails). With `along` the target is the path's point
     /// that far (m) from Q₁ (clamped to the path) instead of P_N's projection.
     fn target(
@@ -572,8 +575,9 @@ impl VirtualFixture {
     ) -> (Vector3<f64>, bool, Option<Vector3<f64>>) {
         let p_n = base_pose * self.p_home;
         let path_world = self.path.transformed(bone_pose);
+        let projection = path_world.project(&p_n);
         let target_world = match along {
-            None => path_world.project(&p_n),
+            None => projection,
             Some(s) => path_world.point_at(s),
         };
         // Command in the base frame, clamped to the compensation workspace.
@@ -583,8 +587,10 @@ impl VirtualFixture {
         if saturated {
             target = self.p_home + offset * (self.limits.workspace_radius_m / offset.norm());
         }
+        // The display is eq. 24's deviation from the path whatever the target: the along-path
+        // filter's lag is no error of the surgeon's.
         (
-            p_n - target_world,
+            p_n - projection,
             saturated,
             self.tool.ik(&target.coords).ok(),
         )
@@ -624,12 +630,19 @@ impl Controller for VirtualFixture {
         if let Some(est) = &mut self.estimator {
             est.feed(inputs);
             if let Some(m) = &inputs.tracker {
+                if m.base.is_some() {
+                    self.last_base_t = Some(m.t_measured);
+                }
                 if m.base.is_some() && m.bone.is_some() {
                     self.last_complete_t = Some(m.t_measured);
                 }
             }
+            // The base's estimate decides: an occluded bone marker holds the bone's estimate
+            // (its filter stops extrapolating beyond the horizon, as the paper's law keeps
+            // the last bone sample) while the hand's tremor is still cancelled; a base marker
+            // lost beyond the horizon holds the target.
             let fresh = self
-                .last_complete_t
+                .last_base_t
                 .is_some_and(|t0| inputs.t - t0 <= self.horizon_s);
             self.velocity_offset = None;
             if let (true, Some(e)) = (fresh, est.at(inputs.t)) {
@@ -862,6 +875,48 @@ mod tests {
             imu: None,
         });
         assert!((out.tracking_age_s - 0.05).abs() < 1e-12);
+    }
+
+    /// An estimator law that has seen both markers, then only the base marker for `lost_s`
+    /// (the bone marker occluded) while the hand moves sideways: its command at the end.
+    fn command_with_the_bone_marker_lost(lost_s: f64, side_m: f64) -> Vector3<f64> {
+        let g = geometry();
+        let p = crate::estimator::tests::params();
+        let mut c = VirtualFixture::new(&g, path(), CommandLimits::default(), false)
+            .with_estimator(Estimator::predictive(p), p.max_horizon_s);
+        let mut out = None;
+        let frames = ((0.5 + lost_s) * 20.0).round() as usize;
+        for k in 0..=frames * 50 {
+            let t = k as f64 * 1e-3;
+            // Still for 0.5 s, then a step `side_m` sideways (held from there on).
+            let lost = t > 0.5;
+            let base = base_pose_for(&g, Vector3::new(0.0, if lost { side_m } else { 0.0 }, 0.0));
+            let tracker = (k % 50 == 0).then(|| TrackerMeasurement {
+                t_measured: t,
+                base: Some(base),
+                bone: (!lost).then(Isometry3::identity),
+            });
+            out = Some(c.update(&Inputs {
+                t,
+                tracker,
+                encoders: Vector3::zeros(),
+                imu: None,
+            }));
+        }
+        out.unwrap().q_cmd
+    }
+
+    #[test]
+    fn an_occluded_bone_marker_does_not_stop_the_estimator_laws_following_the_hand() {
+        // The bone marker lost for a second, four times the horizon: the law still moves the
+        // burr back onto the path when the hand moves 1 mm sideways, on the bone's last
+        // estimate (before, it held its command once no complete sample was left).
+        let g = geometry();
+        let q = command_with_the_bone_marker_lost(1.0, 0.001);
+        let base = base_pose_for(&g, Vector3::new(0.0, 0.001, 0.0));
+        let burr = base * Point3::from(handheld::fk(&g, &q).unwrap());
+        assert!(burr.y.abs() < 1e-6, "burr {burr:?}");
+        assert_ne!(q, home_q(&g));
     }
 
     #[test]
