@@ -180,6 +180,41 @@ fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
     }
 }
 
+/// The safety sweeps' base scenario with the paper's law locked (the robot does not move
+/// unless a guard moves it), guarded, the guard with or without the handle's IMU.
+fn locked_in_the_safety_scenario(imu: bool) -> LoadedScenario {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/scenarios/safety.toml");
+    let mut s = surgbench::scenario::load(&path).expect("the safety scenario loads");
+    s.scenario.controller.kind = ControllerKind::Locked;
+    s.scenario.guard.enabled = true;
+    s.scenario.guard.imu = imu;
+    s
+}
+
+#[test]
+fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() {
+    // Seed 2 of the safety pilots: the hand's drift and tremor take the held burr through the
+    // boundary; a guard that sees the hand only at the tracker's 20 Hz lets it through (its
+    // view is up to a millimetre late), one that also fuses the IMU lifts it in time.
+    let (_, tracker_only) = trace(&locked_in_the_safety_scenario(false), 2);
+    assert!(
+        tracker_only.safety_crossings > 0,
+        "the tracker-only guard is outrun here"
+    );
+    let (t, with_imu) = trace(&locked_in_the_safety_scenario(true), 2);
+    assert_eq!(with_imu.safety_crossings, 0);
+    assert!(
+        with_imu.max_penetration_mm < 0.0,
+        "{}",
+        with_imu.max_penetration_mm
+    );
+    assert!(
+        t.iter().any(|x| x.2 == Some(GuardState::Retracting)),
+        "the guard acted"
+    );
+}
+
 #[test]
 fn bad_fault_and_controller_sections_exit_2_listing_every_problem() {
     let dir = tempfile_dir("bad_faults");

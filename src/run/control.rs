@@ -138,7 +138,14 @@ impl Control {
                 following_time_s: gs.following_time_s,
                 max_slider_speed_m_s: model.drive.max_speed_m_s,
             };
-            Box::new(Guarded::new(law, params, g, limits, tool, est))
+            // The tracker alone always (a view an IMU fault cannot mislead), and the IMU
+            // fused with it when the guard has the IMU (a view the hand's motion between
+            // frames cannot outrun).
+            let mut own = vec![Estimator::predictive(est)];
+            if gs.imu {
+                own.push(Estimator::imu_fusion(est));
+            }
+            Box::new(Guarded::new(law, params, g, limits, tool, own))
         } else {
             law
         })

@@ -258,6 +258,10 @@ pub struct ControlState {
     pub estimate: Option<controller::fixture::Estimate>,
     /// The guard's state, when guarded.
     pub guard: Option<controller::guard::GuardState>,
+    /// The IMU sample the law received at the tick (`imu_fusion`).
+    pub imu: Option<controller::estimator::ImuSample>,
+    /// The slider velocity offsets (m/s) the law sent with its command, if any.
+    pub velocity_offset: Option<Vector3<f64>>,
 }
 
 impl std::fmt::Debug for Frame<'_> {

@@ -185,7 +185,9 @@ fn run(
             });
             let tracker = Tracker::new(sc.tracker.clone(), seeds.tracker)
                 .map_err(|e| param_error(&s.file, "tracker", &e))?;
-            let imu = matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
+            // The handle's IMU, for the law that fuses it and for a guard that does.
+            let imu = (matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
+                || (sc.guard.enabled && sc.guard.imu))
                 .then(|| Imu::new(sc.imu.clone(), seeds.imu));
             let faults = Faults::draw(&sc.faults, sc.duration_s, seeds.faults);
             sensors = Sensors::new(Some(tracker), model.encoder, None).with(imu, faults);
@@ -347,11 +349,12 @@ fn run(
                 }
                 _ => None,
             };
+            let imu = sensors.take_imu();
             let cmd: Commands = control.update(&Measurements {
                 t,
                 tracker: sensors.take_sample(),
                 sliders,
-                imu: sensors.take_imu(),
+                imu,
                 master,
             });
             // A lost servo cycle (an EtherCAT frame) never reaches the drives: they keep the
@@ -365,6 +368,8 @@ fn run(
             control_state = ControlState {
                 estimate: cmd.estimate,
                 guard: cmd.guard,
+                imu,
+                velocity_offset: cmd.velocity_offset,
             };
             if let (Some(out), Some(tm)) = (&cmd.teleop, teleop) {
                 slave_target = out.slave_target;

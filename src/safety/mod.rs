@@ -29,6 +29,13 @@ pub struct GuardSection {
     /// ... for this long (s). Defaults 1 mm and 0.02 s: at the 50 mm/s command-rate limit the
     /// loop (kp 150/s) follows within 0.33 mm.
     pub following_time_s: f64,
+    /// Besides its view from the tracker alone (constant-velocity filters of both markers), the
+    /// guard has one that fuses the handle's IMU (`[imu]`, the ADIS16470) with the tracker, as
+    /// `imu_fusion` does, whatever law it guards; the lowest clearance of its views (and the
+    /// law's) decides. Default true: between the 20 Hz frames the hand moves the burr by up to
+    /// a millimetre (the tracker-only view's error at the start of the safety pilots), more
+    /// than any margin that leaves room to cut; false guards on the tracker alone.
+    pub imu: bool,
 }
 
 impl Default for GuardSection {
@@ -40,6 +47,7 @@ impl Default for GuardSection {
             lookahead_s: 0.01,
             following_error_mm: 1.0,
             following_time_s: 0.02,
+            imu: true,
         }
     }
 }
@@ -51,6 +59,12 @@ pub const GUARD_KEYS: &[Key] = &[
         "false",
         Kind::Bool,
         "the paper's device has no guard",
+    ),
+    Key::other(
+        "guard.imu",
+        "true",
+        Kind::Bool,
+        "the guard also fuses the handle's IMU with the tracker; false: the tracker alone",
     ),
     Key::number(
         "guard.margin_mm",
@@ -105,7 +119,7 @@ impl GuardSection {
             self.following_error_mm,
             self.following_time_s,
         ];
-        for (k, x) in GUARD_KEYS[1..].iter().zip(v) {
+        for (k, x) in GUARD_KEYS[2..].iter().zip(v) {
             p.num(k, x);
         }
         p

@@ -2,8 +2,8 @@
 //! safety boundary above the dura, and the tracking, and overrides the law when either fails.
 //!
 //! * **Near the boundary**: when the burr's lowest point, predicted from the poses (the
-//!   guard's own constant-velocity filters of the tracker's samples, and the law's estimate if
-//!   it has one: the lower of the two) and the command, comes within `margin_m` of the
+//!   guard's own estimators — the tracker's samples alone, and the handle's IMU fused with
+//!   them when it has one — and the law's estimate if it has one: the lowest clearance) and the command, comes within `margin_m` of the
 //!   boundary plane, the command is lifted along the boundary's normal back to the margin:
 //!   the advance into the boundary stops, the motion along it goes on. When the burr itself
 //!   (its encoders, in the same views) comes within half the margin, the spindle stops too
@@ -20,7 +20,6 @@
 //!
 //! Like the laws it wraps, it sees measurements only.
 
-use crate::estimator::EstimatorParams;
 use crate::fixture::{
     limit_command, CommandLimits, Controller, Estimate, Estimator, Inputs, Outputs, ToolModel,
 };
@@ -87,9 +86,9 @@ pub struct Guarded {
     geometry: HandheldGeometry,
     limits: CommandLimits,
     tool: ToolModel,
-    /// The guard's own filters of the tracker's samples (its view, independent of the law's):
-    /// `predictive_fixture`'s constant-velocity filters of both markers.
-    own: Estimator,
+    /// The guard's own estimators (its views, independent of the law's): `predictive_fixture`'s
+    /// filters of the tracker alone, and `imu_fusion`'s when the handle has an IMU.
+    own: Vec<Estimator>,
     last_complete_t: Option<f64>,
     held: Option<Vector3<f64>>,
     q_cmd: Option<Vector3<f64>>,
@@ -105,14 +104,15 @@ pub struct Guarded {
 
 impl Guarded {
     /// `inner` guarded, for the robot `g` with its command limits and the tool the law
-    /// believes in; `estimator` sets the guard's own filters.
+    /// believes in; `own` are the guard's own estimators (each fed every tick's measurements;
+    /// the lowest clearance of their views and the law's decides).
     pub fn new(
         inner: Box<dyn Controller + Send>,
         params: GuardParams,
         g: &HandheldGeometry,
         limits: CommandLimits,
         tool: ToolModel,
-        estimator: EstimatorParams,
+        own: Vec<Estimator>,
     ) -> Guarded {
         Guarded {
             inner,
@@ -120,7 +120,7 @@ impl Guarded {
             geometry: *g,
             limits,
             tool,
-            own: Estimator::predictive(estimator),
+            own,
             last_complete_t: None,
             held: None,
             q_cmd: None,
@@ -199,7 +199,9 @@ impl Controller for Guarded {
         let mut out = self.inner.update(inputs);
         let dt = self.last_t.map_or(0.0, |t0| inputs.t - t0);
         self.last_t = Some(inputs.t);
-        self.own.feed(inputs);
+        for e in &mut self.own {
+            e.feed(inputs);
+        }
         if let Some(m) = &inputs.tracker {
             if m.base.is_some() && m.bone.is_some() {
                 self.last_complete_t = Some(m.t_measured);
@@ -228,7 +230,12 @@ impl Controller for Guarded {
             // one: the lower clearance decides, so a law misled by its own sensor (an IMU's
             // bias jump) is still caught by the tracker's view, and the tracker's lag by the
             // law's.
-            let views = [self.own.at(inputs.t), out.estimate];
+            let views: Vec<Option<Estimate>> = self
+                .own
+                .iter()
+                .map(|e| e.at(inputs.t))
+                .chain([out.estimate])
+                .collect();
             // Where the burr is, from its encoders: the drives lag a command (a plunge when
             // the spindle restarts against a hand pushing on a held burr), so the command's
             // clearance alone says nothing of the burr's.
@@ -301,7 +308,7 @@ mod tests {
     use crate::handheld;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
-    fn estimator() -> EstimatorParams {
+    fn estimator() -> crate::estimator::EstimatorParams {
         crate::estimator::tests::params()
     }
 
@@ -336,7 +343,7 @@ mod tests {
             g,
             CommandLimits::default(),
             ToolModel::nominal(g),
-            estimator(),
+            vec![Estimator::predictive(estimator())],
         )
     }
 
