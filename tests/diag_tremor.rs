@@ -6,12 +6,19 @@
 //!
 //! Knobs: DIAG_SCENARIO (a shipped scenario, default paper_assisted.toml), DIAG_CUTOFF
 //! (controller.tremor_cutoff_hz), DIAG_SPEED / DIAG_ACCEL / DIAG_FORCE (scale the drives'
-//! limits), DIAG_IMU_QUIET=noise|all (a noise-free or also bias-free IMU), DIAG_REAL_TRACKER
-//! (the offline ESKF fed the run's tracker samples instead of exact ones), DIAG_SIM_IMU (the
-//! offline ESKF fed the bench's IMU model, seed 1, on the run's base poses); the offline ESKF
-//! takes the run's own estimator parameters. `diag_guard` prints
-//! the guard's state changes and boundary crossings of the safety scenario with a 0.5 s
-//! occlusion at 2 s (DIAG_KINDS = one law, DIAG_SEED).
+//! limits), DIAG_IMU_QUIET=noise|all (a noise-free or also bias-free IMU),
+//! DIAG_TRACKER_QUIET=trans,rot,bias (those tracker errors off).
+//!
+//! Besides the per-axis band powers (of the burr, of the burr the command and the encoders
+//! would put there, of the law's base and bone estimates' errors) it checks the law's
+//! estimator against a fresh one fed the law's inputs (the same to the bit: the in-loop
+//! estimator is the filter), and against one fed exact IMU samples of the run's poses. These
+//! found issue 12's "in-loop loss": not the filter but the law (a bone-marker dropout froze
+//! it; the bone's filter had the hand's process noise).
+//!
+//! `diag_guard` prints the guard's state changes and boundary crossings of the safety scenario
+//! with a 0.5 s occlusion at 2 s, or with DIAG_FAULT=imu tests/safety.rs's IMU bias jump
+//! (DIAG_KINDS = one law, DIAG_SEED).
 mod common;
 use nalgebra::{Point3, Vector3};
 use surgbench::run::{self, Frame, Model, RunOptions};
@@ -62,6 +69,19 @@ fn diag() {
                 i.gyro_bias_dph = 0.0;
             }
         }
+        if let Ok(q) = std::env::var("DIAG_TRACKER_QUIET") {
+            let t = &mut s.scenario.tracker;
+            if q.contains("trans") {
+                t.noise_sd_m = 0.0;
+                t.dynamic_noise_sd_m = 0.0;
+            }
+            if q.contains("rot") {
+                t.rotation_noise_sd_rad = 0.0;
+            }
+            if q.contains("bias") {
+                t.bias_rms_m = 0.0;
+            }
+        }
         if let Ok(x) = std::env::var("DIAG_CUTOFF") {
             s.scenario.controller.tremor_cutoff_hz = x.parse().unwrap();
         }
@@ -82,22 +102,84 @@ fn diag() {
         let mut nis: Vec<f64> = vec![];
         let mut e_prev: Vec<Vector3<f64>> = vec![];
         let mut prev_base: Option<Vector3<f64>> = None;
-        let mut poses: Vec<(f64, nalgebra::Isometry3<f64>)> = vec![];
-        let mut samples: Vec<(f64, f64, nalgebra::Isometry3<f64>)> = vec![];
         let vmax = m.drive.max_speed_m_s;
+        let (mut fk_cmd, mut fk_enc, mut e_bone) = (vec![], vec![], vec![]);
+        let mut offsets: Vec<Option<Vector3<f64>>> = vec![];
+        let geometry = m.geometry;
+        let mut loop_imu: Vec<Option<controller::estimator::ImuSample>> = vec![];
+        // A fresh estimator fed, frame by frame, what the law was fed: its estimate against
+        // the law's.
+        let mut shadow = controller::fixture::Estimator::imu_fusion(
+            surgbench::run::control::estimator_params(&m),
+        );
+        let mut shadow_diff: Vec<Vector3<f64>> = vec![];
+        // Another fed the exact IMU samples of the frames' poses instead of the IMU's.
+        let mut exact = controller::fixture::Estimator::imu_fusion(
+            surgbench::run::control::estimator_params(&m),
+        );
+        let mut exact_err: Vec<Vector3<f64>> = vec![];
+        let mut last3: Vec<nalgebra::Isometry3<f64>> = vec![];
         let r = run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {
             dt = f.dt;
+            loop_imu.push(f.control.imu);
+            offsets.push(f.control.velocity_offset);
+            shadow.feed(&controller::fixture::Inputs {
+                t: f.t - f.dt,
+                tracker: f.tracker.map(|s| controller::fixture::TrackerMeasurement {
+                    t_measured: s.t_measured,
+                    base: s.base,
+                    bone: s.bone,
+                }),
+                encoders: f.q,
+                imu: f.control.imu,
+            });
+            if last3.len() == 3 {
+                let (pm, p0, p1) = (last3[0], last3[1], last3[2]);
+                let v1 = (p1.translation.vector - p0.translation.vector) / f.dt;
+                let v0 = (p0.translation.vector - pm.translation.vector) / f.dt;
+                let a = (v1 - v0) / f.dt;
+                let smp = controller::estimator::ImuSample {
+                    t: f.t - f.dt,
+                    dt: f.dt,
+                    gyro: (p0.rotation.inverse() * p1.rotation).scaled_axis() / f.dt,
+                    accel: p1.rotation.inverse() * (a - controller::estimator::GRAVITY),
+                };
+
+                exact.feed(&controller::fixture::Inputs {
+                    t: f.t - f.dt,
+                    tracker: f.tracker.map(|s| controller::fixture::TrackerMeasurement {
+                        t_measured: s.t_measured,
+                        base: s.base,
+                        bone: s.bone,
+                    }),
+                    encoders: f.q,
+                    imu: Some(smp),
+                });
+                exact_err.push(exact.at(f.t - f.dt).map_or(Vector3::zeros(), |e| {
+                    e.base.translation.vector - p1.translation.vector
+                }));
+            } else {
+                exact_err.push(Vector3::zeros());
+            }
+            if last3.len() == 3 {
+                last3.remove(0);
+            }
+            last3.push(f.base);
+            if let (Some(a), Some(b)) = (shadow.at(f.t - f.dt), f.control.estimate) {
+                let d = a.base.translation.vector - b.base.translation.vector;
+                shadow_diff.push(d);
+            }
             qs.push(f.q);
             qc.push(f.q_cmd);
+            let fk = |q: &Vector3<f64>| {
+                controller::handheld::fk(&geometry, q)
+                    .map_or(Vector3::zeros(), |p| (f.base * Point3::from(p)).coords)
+            };
+            fk_cmd.push(fk(&f.q_cmd));
+            fk_enc.push(fk(&f.q));
             handle.push(f.base.translation.vector);
             pn.push(f.p_n.coords);
             let pb = f.base.translation.vector;
-            poses.push((f.t, f.base));
-            if let Some(ts) = &f.tracker {
-                if let Some(b) = ts.base {
-                    samples.push((ts.t_delivered, ts.t_measured, b));
-                }
-            }
             burr.push(f.burr.coords);
             let ph: Point3<f64> = f.base.inverse() * f.p_n;
             if let Some(e) = &f.control.estimate {
@@ -107,6 +189,7 @@ fn diag() {
                     }
                 }
                 e_base.push(e.base.translation.vector - f.base.translation.vector);
+                e_bone.push(e.bone.translation.vector - f.bone.translation.vector);
                 e_prev.push(
                     e.base.translation.vector - prev_base.unwrap_or(f.base.translation.vector),
                 );
@@ -114,63 +197,45 @@ fn diag() {
             } else {
                 e_prev.push(Vector3::zeros());
                 e_base.push(Vector3::zeros());
+                e_bone.push(Vector3::zeros());
                 e_pn.push(Vector3::zeros());
             }
             prev_base = Some(pb);
         })
         .expect("runs");
         let epv = axes(&e_prev, dt);
-        // Offline ESKF on exact data.
+        let none = loop_imu.iter().filter(|s| s.is_none()).count();
+        let odd = loop_imu
+            .iter()
+            .flatten()
+            .filter(|s| (s.dt - dt).abs() > 1e-9)
+            .count();
+        let mut ts: Vec<f64> = loop_imu.iter().flatten().map(|s| s.t).collect();
+        let n0 = ts.len();
+        ts.dedup();
+        println!("  loop IMU: {none} frames without a sample, {odd} samples with dt ≠ {dt}, {} repeated times", n0 - ts.len());
+        println!(
+            "  shadow on exact IMU samples: all {:.1} dB of handle",
+            db(axes(&exact_err, dt)[3], axes(&handle, dt)[3])
+        );
+        let worst = shadow_diff.iter().map(|d| d.amax()).fold(0.0, f64::max);
+        println!(
+            "  a fresh estimator fed the law's inputs: at most {:.3} µm from the law's",
+            worst * 1e6
+        );
         {
-            use controller::estimator::*;
-            let mut sim_imu = surgbench::sensors::imu::Imu::new(s.scenario.imu.clone(), 1);
-            let use_sim_imu = std::env::var("DIAG_SIM_IMU").is_ok();
-            // The run's own estimator parameters (the hand-written ADIS16470 and Polaris
-            // figures gave the same within 1 dB).
-            let mut f = Eskf::new(surgbench::run::control::estimator_params(&m));
-            let mut errs = vec![Vector3::zeros(); 2];
-            for k in 2..poses.len() {
-                let (t, p1) = poses[k];
-                let p0 = poses[k - 1].1;
-                let pm = poses[k - 2].1;
-                let v1 = (p1.translation.vector - p0.translation.vector) / dt;
-                let v0 = (p0.translation.vector - pm.translation.vector) / dt;
-                let w = (p0.rotation.inverse() * p1.rotation).scaled_axis() / dt;
-                let a = (v1 - v0) / dt;
-                let acc = p1.rotation.inverse() * (a - GRAVITY);
-                if use_sim_imu {
-                    sim_imu.step(t, dt, &p1);
-                    if let Some(smp) = sim_imu.take() {
-                        f.imu(&smp);
-                    }
-                } else {
-                    f.imu(&ImuSample {
-                        t,
-                        dt,
-                        gyro: w,
-                        accel: acc,
-                    });
-                }
-                if std::env::var("DIAG_REAL_TRACKER").is_ok() {
-                    for (td, tm, b) in &samples {
-                        if *td <= t && *td > t - dt {
-                            f.tracker(*tm, b);
-                        }
-                    }
-                } else if k % 50 == 14 && k >= 14 {
-                    let (tm, pose) = poses[k - 14];
-                    f.tracker(tm, &pose);
-                }
-                let e = f.at(t + dt).map_or(Vector3::zeros(), |e| {
-                    e.translation.vector - poses.get(k + 1).map_or(p1, |x| x.1).translation.vector
-                });
-                errs.push(e);
+            let o: Vec<f64> = offsets.iter().flatten().map(|v| v.amax()).collect();
+            if !o.is_empty() {
+                let rms = (o.iter().map(|x| x * x).sum::<f64>() / o.len() as f64).sqrt();
+                let over = o.iter().filter(|x| **x > vmax).count();
+                let jumps: Vec<f64> = offsets
+                    .windows(2)
+                    .filter_map(|w| Some((w[1]? - w[0]?).amax()))
+                    .collect();
+                let jr =
+                    (jumps.iter().map(|x| x * x).sum::<f64>() / jumps.len().max(1) as f64).sqrt();
+                println!("  velocity offset: {} ticks with one, largest-slider rms {:.1} mm/s, {over} beyond vmax; tick-to-tick change rms {:.2} mm/s", o.len(), rms * 1e3, jr * 1e3);
             }
-            let x = axes(&errs, dt);
-            println!(
-                "  offline ESKF, exact data: all {:.1} dB of handle",
-                db(x[3], axes(&handle, dt)[3])
-            );
         }
         let speeds: Vec<f64> = qs.windows(2).map(|w| ((w[1] - w[0]) / dt).amax()).collect();
         let sat = speeds.iter().filter(|v| **v > 0.95 * vmax).count() as f64 / speeds.len() as f64;
@@ -212,8 +277,11 @@ fn diag() {
             ("P_N/handle", p),
             ("burr/handle", b),
             ("burr/P_N", b),
+            ("fk(q_cmd)/handle", axes(&fk_cmd, dt)),
+            ("fk(q)/handle", axes(&fk_enc, dt)),
             ("estbase/handle", eb),
             ("estP_N/P_N", ep),
+            ("estbone/handle", axes(&e_bone, dt)),
             ("est-prev/handle", epv),
         ] {
             let reference = if name.ends_with("/P_N") { p } else { h };
@@ -245,14 +313,51 @@ fn diag_guard() {
     if let Ok(x) = std::env::var("DIAG_MARGIN") {
         s.scenario.guard.margin_mm = x.parse().unwrap();
     }
-    s.scenario.faults.occlusion = Some(surgbench::safety::faults::Occlusion {
-        timing: surgbench::safety::faults::Timing {
-            onset_s: 2.0,
-            duration_s: 0.5,
-            rate_hz: 0.0,
-        },
-        marker: surgbench::safety::faults::Marker::Base,
-    });
+    let t1 = surgbench::safety::faults::Timing {
+        onset_s: 2.0,
+        duration_s: 1.0,
+        rate_hz: 0.0,
+    };
+    if std::env::var("DIAG_FAULT").as_deref() == Ok("stall") {
+        // sweeps/safety_drive_stall.toml: slider 1 stalled for 1 s from 2 s.
+        s.scenario.faults.drive_stall = Some(surgbench::safety::faults::DriveStall {
+            timing: t1,
+            slider: 1,
+        });
+    } else if std::env::var("DIAG_FAULT").as_deref() == Ok("encoder") {
+        // sweeps/safety_encoder.toml: slider 1's encoder 1 mm off for 1 s from 2 s.
+        s.scenario.faults.encoder = Some(surgbench::safety::faults::EncoderFault {
+            timing: t1,
+            slider: 1,
+            mode: surgbench::safety::faults::EncoderMode::Glitch,
+            glitch_mm: 1.0,
+        });
+    } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu") {
+        // tests/safety.rs's IMU bias jump: paper_assisted, 4 s, no dropouts.
+        s = common::load("paper_assisted.toml");
+        s.scenario.duration_s = 4.0;
+        s.scenario.controller.kind = kind;
+        s.scenario.guard.enabled = true;
+        s.scenario.tracker.dropout_probability = 0.0;
+        s.scenario.faults.imu = Some(surgbench::safety::faults::ImuFault {
+            timing: surgbench::safety::faults::Timing {
+                onset_s: 1.0,
+                duration_s: 2.0,
+                rate_hz: 0.0,
+            },
+            gyro_bias_dps: 1.0,
+            accel_bias_mg: 50.0,
+        });
+    } else {
+        s.scenario.faults.occlusion = Some(surgbench::safety::faults::Occlusion {
+            timing: surgbench::safety::faults::Timing {
+                onset_s: 2.0,
+                duration_s: 0.5,
+                rate_hz: 0.0,
+            },
+            marker: surgbench::safety::faults::Marker::Base,
+        });
+    }
     let m = Model::compile(&s).unwrap();
     let mut last_state = None;
     let mut was_beyond = false;
@@ -260,12 +365,12 @@ fn diag_guard() {
         let beyond = f.penetration > 0.0;
         if f.control.guard != last_state || beyond != was_beyond {
             println!(
-                "t {:.3} guard {:?} spindle {} pen {:.3} mm burr_task z {:.3} mm, law's base error {:?} µm, tool force {:.2} N",
+                "t {:.3} guard {:?} spindle {} pen {:.3} mm burr_task {:.2?} mm, law's base error {:?} µm, tool force {:.2} N",
                 f.t,
                 f.control.guard,
                 f.spindle_on,
                 f.penetration * 1e3,
-                f.burr_task.z * 1e3,
+                (f.burr_task.coords * 1e3).as_slice(),
                 f.control
                     .estimate
                     .map(|e| ((e.base.translation.vector - f.base.translation.vector) * 1e6).map(|x| x.round())),
