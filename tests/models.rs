@@ -615,35 +615,32 @@ fn model_command_writes_valid_files_and_rejects_bad_geometry() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A user's URDF with other drives (the same motor geared 6.33:1 instead of 19:1, three times
-/// as fast): a unit as built (the shipped scenarios' default, deviating parts) is generated
-/// from the nominal geometry, and its drives must still be the user's, not the shipped ones.
+/// A user's URDF with other drives (models/handheld/handheld_geared_6.urdf: the same motor
+/// geared 6.33:1 instead of 19:1, three times as fast): a unit as built (the shipped
+/// scenarios' default, deviating parts) is generated from the nominal geometry, and its drives
+/// must still be the user's, not the shipped ones.
 #[test]
 fn a_unit_as_built_keeps_the_drives_of_the_users_urdf() {
-    let d = temp_dir("fast-drives");
-    std::fs::create_dir_all(d.join("meshes")).unwrap();
-    for e in std::fs::read_dir(repo().join("models/handheld/meshes")).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), d.join("meshes").join(e.file_name())).unwrap();
-    }
-    let text = std::fs::read_to_string(handheld_file()).unwrap();
-    assert_eq!(text.matches("gear_ratio=\"19\"").count(), 3);
-    std::fs::write(
-        d.join("handheld.urdf"),
-        text.replace("gear_ratio=\"19\"", "gear_ratio=\"6.333333333333333\""),
-    )
-    .unwrap();
     let shipped = surgbench::scenario::load(&repo().join("scenarios/paper_assisted.toml")).unwrap();
     assert!(
         shipped.scenario.unit.has_deviations(),
         "the as-built path is the one tested"
     );
     let mut user = shipped.clone();
-    user.urdf_path = d.join("handheld.urdf");
+    user.urdf_path = repo().join("models/handheld/handheld_geared_6.urdf");
     let a = surgbench::run::Model::compile(&shipped).unwrap().drive;
     let b = surgbench::run::Model::compile(&user).unwrap().drive;
     let ratio = b.max_speed_m_s / a.max_speed_m_s;
     assert!((ratio - 3.0).abs() < 1e-9, "speed ratio {ratio}");
     assert!((b.max_force_n / a.max_force_n - 1.0 / 3.0).abs() < 1e-9);
-    let _ = std::fs::remove_dir_all(&d);
+    // The variant's joint limits follow its drives, as the generator writes them.
+    let text = std::fs::read_to_string(&user.urdf_path).unwrap();
+    let shipped_text = std::fs::read_to_string(handheld_file()).unwrap();
+    let effort = |t: &str| -> f64 {
+        let i = t.find("effort=\"").unwrap() + 8;
+        t[i..i + t[i..].find('"').unwrap()].parse().unwrap()
+    };
+    assert!((effort(&text) / effort(&shipped_text) - 1.0 / 3.0).abs() < 1e-9);
+    let want = format!("velocity=\"{:.9}\"", b.max_speed_m_s);
+    assert_eq!(text.matches(&want).count(), 3, "{want}");
 }
