@@ -276,10 +276,10 @@ pub struct ControllerSection {
     /// first-order low-passes, so the voluntary advance (2 mm/s, below 1 Hz) passes and the
     /// 6–12 Hz tremor does not (eq. 24 alone passes it along the path): at 2 Hz the filter is
     /// −25 dB at 8 Hz for a 0.16 s lag of the advance (0.3 mm along the path, where no error is
-    /// measured). Default 0 = none (eq. 24's projection): measured on paper_assisted seed 1,
-    /// 2 Hz lowers imu_fusion's attenuation from 6.2 to 2.0 dB (the extra slider motion
-    /// saturates the drives and the estimate's in-band error rises), so it stays off until
-    /// the estimator's in-band error is understood (README, issue 12's notes).
+    /// measured). Default 0 = none (eq. 24's projection): on paper_assisted seeds 1–5 with the
+    /// paper's 23.7 mm/s drives 2 Hz lowers imu_fusion's attenuation from 5.4 to 4.0 dB (the
+    /// extra slider motion asks saturated drives for more); with drives three times as fast
+    /// (models/handheld/handheld_geared_6.urdf) it raises it from 7.2 to 11.3 dB (README).
     #[serde(default)]
     pub tremor_cutoff_hz: f64,
 }
