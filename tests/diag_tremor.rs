@@ -123,7 +123,8 @@ fn diag() {
             dt = f.dt;
             loop_imu.push(f.control.imu);
             offsets.push(f.control.velocity_offset);
-            shadow.feed(&controller::fixture::Inputs {
+            // What the law received at this frame's tick, with the IMU sample `imu`.
+            let inputs = |imu| controller::fixture::Inputs {
                 t: f.t - f.dt,
                 tracker: f.tracker.map(|s| controller::fixture::TrackerMeasurement {
                     t_measured: s.t_measured,
@@ -131,8 +132,9 @@ fn diag() {
                     bone: s.bone,
                 }),
                 encoders: f.q,
-                imu: f.control.imu,
-            });
+                imu,
+            };
+            shadow.feed(&inputs(f.control.imu));
             if last3.len() == 3 {
                 let (pm, p0, p1) = (last3[0], last3[1], last3[2]);
                 let v1 = (p1.translation.vector - p0.translation.vector) / f.dt;
@@ -144,17 +146,7 @@ fn diag() {
                     gyro: (p0.rotation.inverse() * p1.rotation).scaled_axis() / f.dt,
                     accel: p1.rotation.inverse() * (a - controller::estimator::GRAVITY),
                 };
-
-                exact.feed(&controller::fixture::Inputs {
-                    t: f.t - f.dt,
-                    tracker: f.tracker.map(|s| controller::fixture::TrackerMeasurement {
-                        t_measured: s.t_measured,
-                        base: s.base,
-                        bone: s.bone,
-                    }),
-                    encoders: f.q,
-                    imu: Some(smp),
-                });
+                exact.feed(&inputs(Some(smp)));
                 exact_err.push(exact.at(f.t - f.dt).map_or(Vector3::zeros(), |e| {
                     e.base.translation.vector - p1.translation.vector
                 }));
