@@ -3,9 +3,10 @@
 //!
 //! * **Near the boundary**: when the burr's lowest point, predicted from the poses (the
 //!   guard's own estimators — the tracker's samples alone, and the handle's IMU fused with
-//!   them when it has one — and the law's estimate if it has one: the lowest clearance) and the command, comes within `margin_m` of the
-//!   boundary plane, the command is lifted along the boundary's normal back to the margin:
-//!   the advance into the boundary stops, the motion along it goes on. When the burr itself
+//!   them when it has one — and the law's estimate if it has one: the lowest clearance) and
+//!   the command, comes within `margin_m` of the boundary plane, the command is lifted along
+//!   the boundary's normal back to the margin: the advance into the boundary stops, the
+//!   motion along it goes on. When the burr itself
 //!   (its encoders, in the same views) comes within half the margin, the spindle stops too
 //!   (a burr that does not spin rests on the bone instead of cutting into it) until it is
 //!   three quarters of the margin clear (the lift takes it to the whole margin).
@@ -226,10 +227,10 @@ impl Controller for Guarded {
             state = GuardState::TrackingLost;
         } else {
             self.held = None;
-            // The guard's own view from the tracker alone, and the law's estimate if it has
-            // one: the lower clearance decides, so a law misled by its own sensor (an IMU's
-            // bias jump) is still caught by the tracker's view, and the tracker's lag by the
-            // law's.
+            // The guard's own views (the tracker alone; the IMU fused with it, if it has
+            // one) and the law's estimate if it has one: the lowest clearance decides, so an
+            // IMU misled by its bias jump is still caught by the tracker's view, and the
+            // tracker's lag between frames by the IMU's.
             let views: Vec<Option<Estimate>> = self
                 .own
                 .iter()
