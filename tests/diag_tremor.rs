@@ -17,7 +17,8 @@
 //! it; the bone's filter had the hand's process noise).
 //!
 //! `diag_guard` prints the guard's state changes and boundary crossings of the safety scenario
-//! with a 0.5 s occlusion at 2 s, or with DIAG_FAULT=imu tests/safety.rs's IMU bias jump
+//! with a 0.5 s occlusion at 2 s, or with DIAG_FAULT=stall, encoder or imu_sweep the safety
+//! sweeps' faults, or with DIAG_FAULT=imu tests/safety.rs's IMU bias jump
 //! (DIAG_KINDS = one law, DIAG_SEED).
 mod common;
 use nalgebra::{Point3, Vector3};
@@ -323,6 +324,17 @@ fn diag_guard() {
             slider: 1,
             mode: surgbench::safety::faults::EncoderMode::Glitch,
             glitch_mm: 1.0,
+        });
+    } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu_sweep") {
+        // sweeps/safety_imu.toml's fault on the safety scenario.
+        s.scenario.faults.imu = Some(surgbench::safety::faults::ImuFault {
+            timing: surgbench::safety::faults::Timing {
+                onset_s: 1.0,
+                duration_s: 2.0,
+                rate_hz: 0.0,
+            },
+            gyro_bias_dps: 1.0,
+            accel_bias_mg: 50.0,
         });
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu") {
         // tests/safety.rs's IMU bias jump: paper_assisted, 4 s, no dropouts.
