@@ -141,11 +141,7 @@ impl Control {
             // The tracker alone always (a view an IMU fault cannot mislead), and the IMU
             // fused with it when the guard has the IMU (a view the hand's motion between
             // frames cannot outrun).
-            let mut own = vec![Estimator::predictive(est)];
-            if gs.imu {
-                own.push(Estimator::imu_fusion(est));
-            }
-            Box::new(Guarded::new(law, params, g, limits, tool, own))
+            Box::new(Guarded::new(law, params, g, limits, tool, est, gs.imu))
         } else {
             law
         })

@@ -21,6 +21,7 @@
 //!
 //! Like the laws it wraps, it sees measurements only.
 
+use crate::estimator::EstimatorParams;
 use crate::fixture::{
     limit_command, CommandLimits, Controller, Estimate, Estimator, Inputs, Outputs, ToolModel,
 };
@@ -87,9 +88,12 @@ pub struct Guarded {
     geometry: HandheldGeometry,
     limits: CommandLimits,
     tool: ToolModel,
-    /// The guard's own estimators (its views, independent of the law's): `predictive_fixture`'s
-    /// filters of the tracker alone, and `imu_fusion`'s when the handle has an IMU.
-    own: Vec<Estimator>,
+    /// The guard's own view from the tracker alone (independent of the law's and of any IMU):
+    /// `predictive_fixture`'s filters of both markers.
+    tracker_view: Estimator,
+    /// Its view of the handle's IMU fused with the tracker (`imu_fusion`'s estimator), when
+    /// the handle has one.
+    imu_view: Option<Estimator>,
     last_complete_t: Option<f64>,
     held: Option<Vector3<f64>>,
     q_cmd: Option<Vector3<f64>>,
@@ -105,15 +109,16 @@ pub struct Guarded {
 
 impl Guarded {
     /// `inner` guarded, for the robot `g` with its command limits and the tool the law
-    /// believes in; `own` are the guard's own estimators (each fed every tick's measurements;
-    /// the lowest clearance of their views and the law's decides).
+    /// believes in; `estimator` sets the guard's own filters, and with `imu` it also fuses the
+    /// handle's IMU (the lowest clearance of its views and the law's decides).
     pub fn new(
         inner: Box<dyn Controller + Send>,
         params: GuardParams,
         g: &HandheldGeometry,
         limits: CommandLimits,
         tool: ToolModel,
-        own: Vec<Estimator>,
+        estimator: EstimatorParams,
+        imu: bool,
     ) -> Guarded {
         Guarded {
             inner,
@@ -121,7 +126,8 @@ impl Guarded {
             geometry: *g,
             limits,
             tool,
-            own,
+            tracker_view: Estimator::predictive(estimator),
+            imu_view: imu.then(|| Estimator::imu_fusion(estimator)),
             last_complete_t: None,
             held: None,
             q_cmd: None,
@@ -200,7 +206,8 @@ impl Controller for Guarded {
         let mut out = self.inner.update(inputs);
         let dt = self.last_t.map_or(0.0, |t0| inputs.t - t0);
         self.last_t = Some(inputs.t);
-        for e in &mut self.own {
+        self.tracker_view.feed(inputs);
+        if let Some(e) = &mut self.imu_view {
             e.feed(inputs);
         }
         if let Some(m) = &inputs.tracker {
@@ -231,12 +238,11 @@ impl Controller for Guarded {
             // one) and the law's estimate if it has one: the lowest clearance decides, so an
             // IMU misled by its bias jump is still caught by the tracker's view, and the
             // tracker's lag between frames by the IMU's.
-            let views: Vec<Option<Estimate>> = self
-                .own
-                .iter()
-                .map(|e| e.at(inputs.t))
-                .chain([out.estimate])
-                .collect();
+            let views = [
+                self.tracker_view.at(inputs.t),
+                self.imu_view.as_ref().and_then(|e| e.at(inputs.t)),
+                out.estimate,
+            ];
             // Where the burr is, from its encoders: the drives lag a command (a plunge when
             // the spindle restarts against a hand pushing on a held burr), so the command's
             // clearance alone says nothing of the burr's.
@@ -309,7 +315,7 @@ mod tests {
     use crate::handheld;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
-    fn estimator() -> crate::estimator::EstimatorParams {
+    fn estimator() -> EstimatorParams {
         crate::estimator::tests::params()
     }
 
@@ -344,7 +350,8 @@ mod tests {
             g,
             CommandLimits::default(),
             ToolModel::nominal(g),
-            vec![Estimator::predictive(estimator())],
+            estimator(),
+            false,
         )
     }
 
