@@ -801,7 +801,7 @@ const CONTACT_STIFFNESS: Key = Key::number(
     "20",
     closed(1.0),
     closed(100.0),
-    "a stopped burr's contact (a prior, 10–100 N/mm); beyond 100 the 1 kHz step cannot hold it",
+    "a stopped burr's contact (a prior, 10–100 N/mm); at 100 the explicit 1 kHz step was measured unstable in guarded runs, beyond it it cannot hold",
 );
 const Q1: Key = Key::number(
     "path.q1_mm",

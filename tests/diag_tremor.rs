@@ -306,6 +306,16 @@ fn diag_guard() {
     if let Ok(x) = std::env::var("DIAG_MARGIN") {
         s.scenario.guard.margin_mm = x.parse().unwrap();
     }
+    // The IMU bias jump of sweeps/safety_imu.toml and tests/safety.rs: 50 mg, 1 °/s, 2 s from 1 s.
+    let imu_jump = surgbench::safety::faults::ImuFault {
+        timing: surgbench::safety::faults::Timing {
+            onset_s: 1.0,
+            duration_s: 2.0,
+            rate_hz: 0.0,
+        },
+        gyro_bias_dps: 1.0,
+        accel_bias_mg: 50.0,
+    };
     let t1 = surgbench::safety::faults::Timing {
         onset_s: 2.0,
         duration_s: 1.0,
@@ -327,15 +337,7 @@ fn diag_guard() {
         });
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu_sweep") {
         // sweeps/safety_imu.toml's fault on the safety scenario.
-        s.scenario.faults.imu = Some(surgbench::safety::faults::ImuFault {
-            timing: surgbench::safety::faults::Timing {
-                onset_s: 1.0,
-                duration_s: 2.0,
-                rate_hz: 0.0,
-            },
-            gyro_bias_dps: 1.0,
-            accel_bias_mg: 50.0,
-        });
+        s.scenario.faults.imu = Some(imu_jump);
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu") {
         // tests/safety.rs's IMU bias jump: paper_assisted, 4 s, no dropouts.
         s = common::load("paper_assisted.toml");
@@ -343,15 +345,7 @@ fn diag_guard() {
         s.scenario.controller.kind = kind;
         s.scenario.guard.enabled = true;
         s.scenario.tracker.dropout_probability = 0.0;
-        s.scenario.faults.imu = Some(surgbench::safety::faults::ImuFault {
-            timing: surgbench::safety::faults::Timing {
-                onset_s: 1.0,
-                duration_s: 2.0,
-                rate_hz: 0.0,
-            },
-            gyro_bias_dps: 1.0,
-            accel_bias_mg: 50.0,
-        });
+        s.scenario.faults.imu = Some(imu_jump);
     } else {
         s.scenario.faults.occlusion = Some(surgbench::safety::faults::Occlusion {
             timing: surgbench::safety::faults::Timing {

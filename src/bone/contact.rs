@@ -17,8 +17,10 @@
 //! depth to tens of µm, so the contact is a stand-in: `contact_stiffness_n_per_mm` = 20 N/mm
 //! (20× the hand's stiffest grip, 1000 N/m, SPEC §6), a prior over 10–100 N/mm. What it
 //! decides is how far the hand's few newtons sink a stopped burr into the bone, 0.2 mm at
-//! 4 N; the safety statistics are reported at both ends of the range. The damping `c = k τ`
-//! with τ = 5 ms (about 0.6 of critical on the tool's mass at 20 N/mm).
+//! 4 N. The explicit spring does not hold the whole range: at 100 N/mm guarded safety runs
+//! burst 26–46 mm through the boundary (5 of 94, README), so the stable upper end is lower
+//! and not yet measured; the safety statistics are reported at the default only. The damping
+//! `c = k τ` with τ = 5 ms (about 0.6 of critical on the tool's mass at 20 N/mm).
 
 use nalgebra::Vector3;
 

@@ -485,7 +485,8 @@ impl VirtualFixture {
 
     /// The same law acting, at every tick, on the poses `estimator` predicts to that tick
     /// (`predictive_fixture`, `imu_fusion`). Beyond `horizon_s` without a sample of the base
-    /// marker the target is held (the bone's estimate is held beyond it) (the guard, if any, then stops the spindle).
+    /// marker the target is held (the guard, if any, then stops the spindle); a bone marker
+    /// lost that long is held at its estimate.
     pub fn with_estimator(mut self, estimator: Estimator, horizon_s: f64) -> Self {
         self.estimator = Some(estimator);
         self.horizon_s = horizon_s;
@@ -564,8 +565,8 @@ impl VirtualFixture {
         }
     }
 
-    /// Eq. 24 on the poses: the display P_N − its projection on the path, whether the command saturates, and the
-    /// slider target (`None` where the IK fails). With `along` the target is the path's point
+    /// Eq. 24 on the poses: the display P_N − its projection on the path, whether the command
+    /// saturates, and the slider target (`None` where the IK fails). With `along` the target is the path's point
     /// that far (m) from Q₁ (clamped to the path) instead of P_N's projection.
     fn target(
         &self,
