@@ -386,7 +386,7 @@ pub struct BoneSection {
     #[serde(default = "default_rpm")]
     pub spindle_rpm: f64,
     /// Stiffness (N/mm) of the bone against a burr that does not spin (the guard stopped the
-    /// spindle): a prior, see [`crate::bone::idle_contact_force`]. Default 20.
+    /// spindle): a prior, see [`crate::bone::resting_plane`]. Default 300.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_stiffness_n_per_mm: Option<f64>,
 }
@@ -798,10 +798,10 @@ const SPINDLE: Key = Key::number(
 const CONTACT_STIFFNESS: Key = Key::number(
     "bone.contact_stiffness_n_per_mm",
     "N/mm",
-    "20",
+    "300",
     closed(1.0),
-    closed(100.0),
-    "a stopped burr's contact (a prior, 10–100 N/mm); at 100 the explicit 1 kHz step was measured unstable in guarded runs, beyond it it cannot hold",
+    closed(10_000.0),
+    "a stopped burr's contact with the bone (a prior, 200–500 N/mm: Hertz of the 3 mm burr on bone foam at 1–10 N; rapier's implicit soft contact)",
 );
 const Q1: Key = Key::number(
     "path.q1_mm",

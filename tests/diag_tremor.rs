@@ -359,9 +359,15 @@ fn diag_guard() {
     let m = Model::compile(&s).unwrap();
     let mut last_state = None;
     let mut was_beyond = false;
+    // DIAG_TRACE=t0,t1: every step between t0 and t1 s.
+    let trace: Option<(f64, f64)> = std::env::var("DIAG_TRACE").ok().map(|x| {
+        let v: Vec<f64> = x.split(',').map(|y| y.parse().unwrap()).collect();
+        (v[0], v[1])
+    });
     let r = run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {
         let beyond = f.penetration > 0.0;
-        if f.control.guard != last_state || beyond != was_beyond {
+        let traced = trace.is_some_and(|(a, b)| f.t >= a && f.t <= b);
+        if f.control.guard != last_state || beyond != was_beyond || traced {
             println!(
                 "t {:.3} guard {:?} spindle {} pen {:.3} mm burr_task {:.2?} mm, law's base error {:?} µm, tool force {:.2} N",
                 f.t,
@@ -374,6 +380,13 @@ fn diag_guard() {
                     .map(|e| ((e.base.translation.vector - f.base.translation.vector) * 1e6).map(|x| x.round())),
                 f.cutting_force.norm()
             );
+            if traced {
+                println!(
+                    "    force {:.2?} N, base {:.2?} mm",
+                    f.cutting_force.as_slice(),
+                    (f.base.translation.vector * 1e3).as_slice()
+                );
+            }
             last_state = f.control.guard;
             was_beyond = beyond;
         }

@@ -82,3 +82,77 @@ fn both_urdfs_load_into_rapier() {
         assert!(robot.loop_error(&world.bodies) < 1e-8, "{f} closes at home");
     }
 }
+
+/// The contact of a burr that does not spin with the bone (`HandheldWorld::rest_on_bone`):
+/// pressed onto a flat slab of voxels with a known force, the ball sinks the force over the
+/// contact's stiffness (and stops there: rapier's capped position correction would let a
+/// critically damped stiff contact creep on through), for a stiff and a soft one.
+#[test]
+fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
+    use rapier3d::parry::math::{IVector, Vector};
+    use rapier3d::parry::shape::Voxels;
+    let path = urdf();
+    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
+    let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
+    let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
+    let h = 2e-4;
+    let ball = 1.5e-3 - 0.5 * 3f64.sqrt() * h;
+    // A slab of 0.2 mm voxels whose top face is the plane z = 0 (world = bone frame).
+    let keys: Vec<IVector> = (-15..15)
+        .flat_map(|x| (-15..15).flat_map(move |y| (-6..0).map(move |z| IVector::new(x, y, z))))
+        .collect();
+    let slab = || Voxels::new(Vector::splat(h as f32), &keys);
+    let mut sunk = Vec::new();
+    // (stiffness N/m, the push on the base N): the bone's 300 N/mm under a light and the
+    // hand's hardest push (20 N), and a soft contact.
+    for (k, press) in [(3e5, 5.0), (3e4, 5.0), (3e5, 20.0)] {
+        let mut w = HandheldWorld::new(
+            &path,
+            &g,
+            &Point3::new(0.0, 0.0, ball + 2e-5),
+            &SolverSettings::default(),
+            &drive,
+        )
+        .unwrap();
+        let hold = w.base_pose().translation.vector;
+        let weight = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
+        let q0 = w.slider_positions();
+        let mut servos = [SliderServo::new(150.0, 0.0, drive.max_speed_m_s); 3];
+        let mut patch = Some(slab());
+        let mut force = Vector3::zeros();
+        for _ in 0..1500 {
+            // A soft hand in z (it lets the contact carry the push), stiff across.
+            let e = hold - w.base_pose().translation.vector;
+            let v = w.base_velocity();
+            let f = Vector3::new(
+                2e4 * e.x - 200.0 * v.x,
+                2e4 * e.y - 200.0 * v.y,
+                -30.0 * v.z,
+            ) + weight
+                - Vector3::new(0.0, 0.0, press);
+            w.set_base_force(&f);
+            let q = w.slider_positions();
+            let u = Vector3::from_fn(|i, _| servos[i].update(q0[i], q[i], 1e-3));
+            w.set_drive_velocities(&u, 1e-3);
+            w.rest_on_bone(patch.take(), &Vector3::zeros(), &Vector3::z(), ball, k);
+            w.step();
+            force = w.bone_surface_force().unwrap();
+        }
+        // At rest the bone carries the push (and nothing sideways: frictionless, flat).
+        assert!(
+            (force.z - press).abs() < 0.05 * press,
+            "{force:?} N at {k} N/m"
+        );
+        assert!(force.xy().norm() < 0.05 * press, "{force:?} N at {k} N/m");
+        let depth = ball - w.burr_centre().z;
+        let want = press / k;
+        assert!(
+            (depth - want).abs() < 0.25 * want,
+            "sank {} µm at {k} N/m, {} µm expected",
+            depth * 1e6,
+            want * 1e6
+        );
+        sunk.push(depth);
+    }
+    assert!(sunk[1] > 5.0 * sunk[0], "{sunk:?}");
+}

@@ -308,6 +308,43 @@ impl Bone {
         w & (1u64 << (local[2] % 64)) != 0
     }
 
+    /// The filled voxels whose centres lie in the cube of half-edge `half_m` about `c` (bone
+    /// frame, m), as parry `Voxels` in the bone frame (the same keys and voxel size): the
+    /// local patch of material a collider needs, e.g. the surface a burr that does not spin
+    /// rests on. `None` when none is filled there.
+    pub fn patch(&self, c: &Vector3<f64>, half_m: f64) -> Option<Voxels> {
+        let (Some((x0, x1)), Some((y0, y1)), Some((z0, z1))) = (
+            self.axis_range(0, c.x, half_m),
+            self.axis_range(1, c.y, half_m),
+            self.axis_range(2, c.z, half_m),
+        ) else {
+            return None;
+        };
+        let [_, ny, _] = self.dims;
+        let wpc = self.words_per_column;
+        let mut keys = Vec::new();
+        for ix in x0..=x1 {
+            for iy in y0..=y1 {
+                let col = ix * ny + iy;
+                for l in z0..=z1 {
+                    if self.bits[col * wpc + l / 64] & (1u64 << (l % 64)) != 0 {
+                        keys.push(IVector::new(
+                            self.origin[0] + ix as i32,
+                            self.origin[1] + iy as i32,
+                            self.origin[2] + l as i32,
+                        ));
+                    }
+                }
+            }
+        }
+        (!keys.is_empty()).then(|| Voxels::new(Vector::splat(self.h as f32), &keys))
+    }
+
+    /// Number of voxels removed so far (changes with every cut that removes something).
+    pub fn removed_count(&self) -> usize {
+        self.removed
+    }
+
     /// Number of filled voxels now.
     pub fn filled_count(&self) -> usize {
         self.initial_filled - self.removed

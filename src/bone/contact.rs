@@ -1,34 +1,34 @@
 //! The bone pressing on a burr that does not spin (the guard stopped the spindle): a stopped
-//! burr cuts nothing, so the material inside its sphere pushes it out, a penalty contact.
+//! burr cuts nothing, so the material it touches holds it.
 //!
-//! The model: the filled material inside the burr sphere ([`super::Bone::overlap`]) is read
-//! as a spherical cap of the same volume, `V = π h² (3r − h) / 3`, whose depth `h` is the
-//! contact's penetration; the force on the tool is `(k h + c ḣ)` along the normal from the
-//! material's centroid to the burr centre (Kelvin–Voigt, `ḣ = −v·n̂` the approach rate, the
-//! force never pulls), frictionless along the surface: a held burr may slide along the bone,
-//! the conservative case for the safety boundary.
+//! The model (`run::plant::Plant::cut`): the filled voxels about the burr
+//! ([`super::Bone::patch`], taken again whenever the burr has moved 1 mm or a cut removed
+//! something) are a parry `Voxels` collider on the bone's body, and a ball on the burr rests on
+//! them through rapier's own contact: frictionless (a held burr may slide along the bone, the
+//! conservative case for the safety boundary), as stiff as the bone, against every voxel it
+//! touches (a groove's floor and walls at once). The ball is the burr less the voxels' half
+//! diagonal (0.17 mm at 0.2 mm): a cut removes the voxels whose centres lie inside the burr,
+//! so the voxels it leaves can reach that far into it, and a ball of the full radius would
+//! start every stop interpenetrating the surface it had just cut (a 50–180 N kick at 300 N/mm).
 //!
 //! # Stiffness, a prior
 //!
-//! The true contact is far stiffer than anything the hand can push through: a 3 mm sphere on
-//! 50 PCF bone foam (compressive modulus about 1 GPa) has a Hertz stiffness above 10⁶ N/m at
-//! 1 N, in series with the tool's 5 × 10⁵ N/m (`[unit] tool_stiffness_n_per_mm`). Neither can
-//! be stepped explicitly at 1 kHz on the tool's 0.35 kg, and the 0.2 mm voxels quantise the
-//! depth to tens of µm, so the contact is a stand-in: `contact_stiffness_n_per_mm` = 20 N/mm
-//! (20× the hand's stiffest grip, 1000 N/m, SPEC §6), a prior over 10–100 N/mm. What it
-//! decides is how far the hand's few newtons sink a stopped burr into the bone, 0.2 mm at
-//! 4 N. The explicit spring does not hold the whole range: at 100 N/mm guarded safety runs
-//! burst 26–46 mm through the boundary (5 of 94, README), so the stable upper end is lower
-//! and not yet measured; the safety statistics are reported at the default only. The damping
-//! `c = k τ` with τ = 5 ms (about 0.6 of critical on the tool's mass at 20 N/mm).
+//! A 3 mm steel sphere on 50 PCF bone foam (compressive modulus about 1.1 GPa, ν ≈ 0.3) has
+//! the Hertz stiffness `k = (6 E*² R F)^⅓`: 2.1 × 10⁵ N/m at 1 N, 3.2 × 10⁵ at 3 N,
+//! 4.8 × 10⁵ at 10 N. So `contact_stiffness_n_per_mm` = 300 (the hand's few newtons), a prior
+//! over 200–500 N/mm; the tool's own 500 N/mm (`[unit] tool_stiffness_n_per_mm`) comes in
+//! series through the burr's deflection under the contact's force. rapier's soft contact is a
+//! spring on the contact's projected mass, implicit, so the stiffness sets its natural
+//! frequency `√(k/m)` (critically damped) and any of these holds at the 1 kHz step. The
+//! bench's first contact, an explicit penalty spring on the overlap read as a spherical cap
+//! ([`resting_plane`]'s), did not: at 100 N/mm guarded runs burst 26–46 mm through the
+//! boundary, the 20 N/mm it was held to let the hand's 19 N sink a stopped burr 0.95 mm, and
+//! one plane cannot hold a burr between a groove's walls (it slid down one and through).
 
 use nalgebra::Vector3;
 
-/// Relaxation time τ = c / k of the contact's damper (s).
-pub const CONTACT_DAMPING_TIME_S: f64 = 0.005;
-
-/// Default contact stiffness (N/m).
-pub const DEFAULT_CONTACT_STIFFNESS_N_PER_M: f64 = 2.0e4;
+/// Default contact stiffness (N/m): Hertz at 3 N, see the module docs.
+pub const DEFAULT_CONTACT_STIFFNESS_N_PER_M: f64 = 3.0e5;
 
 /// Depth (m) of the spherical cap of a sphere of radius `r` whose volume is `v`, by bisection
 /// (the cap's volume is monotone in its depth on [0, 2r]).
@@ -53,34 +53,29 @@ pub fn cap_depth_m(v: f64, r: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The force (N, bone frame) of the material (`volume_m3` with centroid `centroid`) inside a
-/// stopped burr of radius `radius_m` at `centre` moving at `velocity` (bone frame), for the
-/// contact stiffness `k_n_per_m`.
-pub fn idle_contact_force(
-    k_n_per_m: f64,
+/// The material's surface that a stopped burr of radius `radius_m` at `centre` presses on, read
+/// from the filled material inside it (`volume_m3` with centroid `centroid`) as one plane: the
+/// plane normal to the line from the centroid to the centre that cuts the sphere's cap of that
+/// volume, as a point on it and the unit normal pointing out of the bone (bone frame); `None`
+/// when nothing is inside the burr. The contact uses its normal to set its stiffness (the
+/// projected mass along it).
+pub fn resting_plane(
     volume_m3: f64,
     centroid: Option<Vector3<f64>>,
     centre: &Vector3<f64>,
     radius_m: f64,
-    velocity: &Vector3<f64>,
-) -> Vector3<f64> {
-    let Some(c) = centroid else {
-        return Vector3::zeros();
-    };
-    let d = centre - c;
+) -> Option<(nalgebra::Point3<f64>, Vector3<f64>)> {
+    let d = centre - centroid?;
     let n = d.norm();
-    if !(n > 0.0 && n.is_finite()) {
-        return Vector3::zeros();
+    if !(n > 0.0 && n.is_finite() && volume_m3 > 0.0) {
+        return None;
     }
     let normal = d / n;
     let h = cap_depth_m(volume_m3, radius_m);
-    let approach = if velocity.iter().all(|x| x.is_finite()) {
-        -velocity.dot(&normal)
-    } else {
-        0.0
-    };
-    let f = k_n_per_m * (h + CONTACT_DAMPING_TIME_S * approach);
-    normal * f.max(0.0)
+    Some((
+        nalgebra::Point3::from(centre - normal * (radius_m - h)),
+        normal,
+    ))
 }
 
 #[cfg(test)]
@@ -99,23 +94,22 @@ mod tests {
     }
 
     #[test]
-    fn the_bone_pushes_a_stopped_burr_out_and_never_pulls() {
+    fn the_resting_plane_cuts_the_cap_of_the_overlap() {
         let r = 1.5e-3;
         let centre = Vector3::new(0.0, 0.0, -1.0e-3);
-        // Material below the burr: the force points up, k h at rest.
-        let below = Some(Vector3::new(0.0, 0.0, -2.3e-3));
-        let v = 1e-9;
-        let f = idle_contact_force(2e4, v, below, &centre, r, &Vector3::zeros());
-        assert!(f.x == 0.0 && f.y == 0.0 && f.z > 0.0);
-        assert!((f.z - 2e4 * cap_depth_m(v, r)).abs() < 1e-12);
-        // Moving into it stiffens the push; leaving it fast enough, no pull.
-        let into = idle_contact_force(2e4, v, below, &centre, r, &Vector3::new(0.0, 0.0, -0.01));
-        assert!(into.z > f.z);
-        let out = idle_contact_force(2e4, v, below, &centre, r, &Vector3::new(0.0, 0.0, 1.0));
-        assert_eq!(out, Vector3::zeros());
-        assert_eq!(
-            idle_contact_force(2e4, 0.0, None, &centre, r, &Vector3::zeros()),
-            Vector3::zeros()
-        );
+        let h = 2e-4;
+        let v = std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0;
+        // Material below the burr: the plane faces up, h above the burr's lowest point.
+        let (p, n) = resting_plane(v, Some(Vector3::new(0.0, 0.0, -2.3e-3)), &centre, r).unwrap();
+        assert!((n - Vector3::z()).norm() < 1e-12);
+        assert!((p.z - (centre.z - r + h)).abs() < 1e-12, "{}", p.z);
+        assert!(p.x.abs() < 1e-15 && p.y.abs() < 1e-15);
+        // Material ahead along +x: the plane faces −x.
+        let (_, n) =
+            resting_plane(v, Some(Vector3::new(1.2e-3, 0.0, -1.0e-3)), &centre, r).unwrap();
+        assert!((n + Vector3::x()).norm() < 1e-12);
+        // Nothing inside, or a centroid at the centre: no plane.
+        assert!(resting_plane(0.0, None, &centre, r).is_none());
+        assert!(resting_plane(v, Some(centre), &centre, r).is_none());
     }
 }

@@ -105,11 +105,18 @@ pub struct Plant {
     pub cutting: CuttingForce,
     /// The bone's contact stiffness against a stopped burr (N/m).
     contact_stiffness_n_per_m: f64,
+    /// Where the bone's patch under a stopped burr was taken (bone frame) and the bone's
+    /// removed-voxel count then.
+    patch: Option<(Vector3<f64>, usize)>,
     /// The master arm (teleoperated runs).
     pub master: Option<MasterPlant>,
     /// The unit's play and compliance, when the burr deflects under load.
     compliance: Option<crate::sources::UnitSection>,
 }
+
+/// How far (m, along any axis) a stopped burr moves before the patch of bone it rests on is
+/// taken again about it (the patch reaches this far beyond the burr, and two voxels more).
+const PATCH_SLACK_M: f64 = 1.0e-3;
 
 impl Plant {
     /// The robot of `model`, its burr at home at `home_burr_world`, with a fresh copy of the
@@ -131,6 +138,7 @@ impl Plant {
             bone: model.bone.clone(),
             cutting: CuttingForce::new(model.cutting),
             contact_stiffness_n_per_m: model.contact_stiffness_n_per_m,
+            patch: None,
             master: None,
             compliance: s.scenario.unit.deflects().then(|| s.scenario.unit.clone()),
         })
@@ -167,8 +175,8 @@ impl Plant {
     }
 
     /// Cutting at the burr's present pose (removing bone only when `remove`) on the bone at
-    /// `bone_pose`; when `press`, the burr does not spin and the bone inside it pushes it out
-    /// ([`crate::bone::idle_contact_force`]). The force is applied to the tool for the next
+    /// `bone_pose`; when `press`, the burr does not spin and rests on the bone's surface
+    /// ([`crate::bone::resting_plane`]). The force is applied to the tool for the next
     /// step. Returns the cut, the force on the tool (world, N) and the burr's penetration
     /// beyond the safety boundary (m).
     pub fn cut(
@@ -197,22 +205,48 @@ impl Plant {
             cut.direction_from(&burr_bone.coords).as_ref(),
             &spindle_axis,
         );
-        let f_bone = if press {
-            let (volume, centroid) = self.bone.overlap(&burr_bone.coords, radius);
-            f_bone
-                + crate::bone::idle_contact_force(
-                    self.contact_stiffness_n_per_m,
-                    volume,
-                    centroid,
-                    &burr_bone.coords,
-                    radius,
-                    &v_rel,
-                )
+        // A burr that does not spin rests on the material about it.
+        if press {
+            let c = burr_bone.coords;
+            let stale = match self.patch {
+                Some((at, removed)) => {
+                    (at - c).amax() > PATCH_SLACK_M || removed != self.bone.removed_count()
+                }
+                None => true,
+            };
+            let patch = if stale {
+                self.patch = Some((c, self.bone.removed_count()));
+                self.bone
+                    .patch(&c, radius + PATCH_SLACK_M + 2.0 * self.bone.voxel_m())
+            } else {
+                None
+            };
+            let (volume, centroid) = self.bone.overlap(&c, radius);
+            let normal = crate::bone::resting_plane(volume, centroid, &c, radius)
+                .map_or(Vector3::z(), |(_, n)| n);
+            // The contact holds the ball, the burr without its deflection, less the voxels'
+            // half diagonal: a cut removes the voxels whose centres lie inside the burr, so the
+            // voxels left can reach that far into it, and the ball then touches just the
+            // material the cut sees (by voxel centres), not a surface the burr just cut.
+            let d_bone = bone_pose.rotation.inverse() * self.robot.deflection();
+            let ball = radius - 0.5 * 3f64.sqrt() * self.bone.voxel_m();
+            self.robot.rest_on_bone(
+                patch,
+                &-d_bone,
+                &normal,
+                ball,
+                self.contact_stiffness_n_per_m,
+            );
         } else {
-            f_bone
-        };
+            self.robot.leave_bone();
+        }
         let f_world = bone_pose.rotation * f_bone;
         self.robot.set_burr_force(&f_world);
+        // What the burr feels: the applied forces and the surface's push of the last step.
+        let f_world = match self.robot.bone_surface_force() {
+            Some(f) => f_world + f,
+            None => f_world,
+        };
         if let Some(u) = &self.compliance {
             // The force acts on the tool; the burr gives way along it.
             let d = crate::sources::unit::deflection(u, &f_world);

@@ -3,10 +3,11 @@
 //! a kinematic body carrying the bone block's pose.
 
 use super::{load_parsed, new_world, LoadedRobot, SolverSettings, TreeJoints, Urdf};
-use crate::convert::{pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
+use crate::convert::{point_to_glam, pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::output::UserError;
 use controller::handheld::{self as hk, HandheldGeometry};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::parry::shape::Voxels;
 use rapier3d::prelude::*;
 use std::path::Path;
 
@@ -45,6 +46,21 @@ pub struct HandheldWorld {
     total_mass: f64,
     /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
     deflection: Vector3<f64>,
+    /// The bone's surface under a burr that does not spin, once one has touched it.
+    surface: Option<BoneSurface>,
+}
+
+/// The largest force (N) a stopped burr's contact is built to hold without creeping: twice the
+/// 20 N the simulated hand was measured to press a held burr with (README, safety pilots).
+pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
+
+/// The contact of a burr that does not spin with the bone: a ball collider on the burr and the
+/// voxels about it on the bone's body (rapier's own contact, frictionless), the only two
+/// colliders of the world; created at the first touch, so runs that never press a stopped
+/// burr step exactly as without it.
+struct BoneSurface {
+    ball: ColliderHandle,
+    patch: ColliderHandle,
 }
 
 impl HandheldWorld {
@@ -181,7 +197,116 @@ impl HandheldWorld {
             drives: SliderDrives::new(*drive),
             total_mass,
             deflection: Vector3::zeros(),
+            surface: None,
         })
+    }
+
+    /// The bone a burr that does not spin rests on for the next step, its ball of radius
+    /// `ball_radius_m`:
+    /// `patch`, the filled voxels about the burr (bone frame, [`crate::bone::Bone::patch`]),
+    /// replaces the last patch; `None` keeps it. `offset` (m, bone frame) shifts it (the burr's
+    /// deflection: the contact holds the rigid ball). The contact is rapier's (frictionless,
+    /// soft: a spring of stiffness `k_n_per_m` on the contact's projected mass along `normal`,
+    /// bone frame, damped enough to hold [`CONTACT_DESIGN_FORCE_N`]).
+    pub fn rest_on_bone(
+        &mut self,
+        patch: Option<Voxels>,
+        offset: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        ball_radius_m: f64,
+        k_n_per_m: f64,
+    ) {
+        if self.surface.is_none() {
+            let ball = ColliderBuilder::ball(ball_radius_m as f32)
+                .translation(point_to_glam(&self.burr.1))
+                .density(0.0)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .build();
+            // An empty stand-in until the first patch.
+            let empty = ColliderBuilder::ball(1e-6)
+                .density(0.0)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .enabled(false)
+                .build();
+            let p = &mut self.physics;
+            let ball = p
+                .colliders
+                .insert_with_parent(ball, self.burr.0, &mut p.bodies);
+            let plane = p
+                .colliders
+                .insert_with_parent(empty, self.bone, &mut p.bodies);
+            self.surface = Some(BoneSurface { ball, patch: plane });
+        }
+        // rapier's soft contact is a spring on the contact's projected mass (the burr body's
+        // mass and inertia seen along the normal at the contact point), so that mass sets
+        // the natural frequency that gives the stiffness. The world's only contact: the
+        // world's contact softnesses are this one's.
+        let bone_pose = self.bone_pose();
+        let n_world = bone_pose.rotation * normal;
+        let centre = pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1;
+        let contact = centre - n_world * ball_radius_m;
+        let mprops = self.physics.bodies[self.burr.0].mass_properties();
+        let r = vec_to_glam(&(contact.coords - vec_to_na(mprops.world_com)));
+        let n = vec_to_glam(&n_world);
+        let rn = r.cross(n);
+        let inv_m = (n * mprops.effective_inv_mass).dot(n)
+            + rn.dot(mprops.effective_world_inv_inertia * rn);
+        if inv_m > 0.0 && inv_m.is_finite() {
+            let m = 1.0 / inv_m as f64;
+            let omega = (k_n_per_m / m).sqrt();
+            // rapier pushes a penetration out at most at its corrective-velocity cap (3 mm/s
+            // at this world's 1 mm length unit), at `depth·ω / 2ζ` below it; held by a force
+            // F the depth is F/k, so a critically damped spring would need more than the cap
+            // beyond 6 mN·s/m × mω (about 1.5 N here) and then creep through the bone. The
+            // damping ratio is raised until `CONTACT_DESIGN_FORCE_N` fits under the cap; the
+            // static stiffness stays k.
+            let v_cap = self
+                .physics
+                .integration_parameters
+                .max_corrective_velocity() as f64;
+            let zeta = (CONTACT_DESIGN_FORCE_N / (2.0 * m * omega * v_cap)).max(1.0);
+            let soft =
+                SpringCoefficients::new((omega / (2.0 * std::f64::consts::PI)) as f32, zeta as f32);
+            // The bone's body is kinematic: rapier takes such a contact for one with the
+            // fixed world and uses its static softness.
+            let ip = &mut self.physics.integration_parameters;
+            ip.contact_softness = soft;
+            ip.static_contact_softness = soft;
+        }
+        let s = self.surface.as_ref().expect("created above");
+        let (ball, plane) = (s.ball, s.patch);
+        self.physics.colliders[ball].set_enabled(true);
+        let c = &mut self.physics.colliders[plane];
+        if let Some(v) = patch {
+            c.set_shape(SharedShape::new(v));
+        }
+        c.set_enabled(true);
+        c.set_position_wrt_parent(pose_to_glam(&Isometry3::translation(
+            offset.x, offset.y, offset.z,
+        )));
+    }
+
+    /// No bone under the burr (it spins again, or is off the bone).
+    pub fn leave_bone(&mut self) {
+        if let Some(s) = &self.surface {
+            self.physics.colliders[s.ball].set_enabled(false);
+            self.physics.colliders[s.patch].set_enabled(false);
+        }
+    }
+
+    /// The force (N, world) the bone's surface ([`Self::set_bone_surface`]) put on the burr
+    /// over the last step; `None` when no stopped burr has touched it yet.
+    pub fn bone_surface_force(&self) -> Option<Vector3<f64>> {
+        let s = self.surface.as_ref()?;
+        let Some(pair) = self.physics.contact_pair(s.ball, s.patch) else {
+            return Some(Vector3::zeros());
+        };
+        let dt = self.physics.integration_parameters.dt as f64;
+        // The impulse pushes collider1 away from collider2.
+        let f = vec_to_na(pair.total_impulse()) / dt;
+        Some(if pair.collider1 == s.ball { -f } else { f })
     }
 
     /// Adds the operator's hand mass to the handle (the hand moves with it).
@@ -242,6 +367,11 @@ impl HandheldWorld {
         self.deflection = *d;
     }
 
+    /// The burr's deflection from its rigid place (m, world).
+    pub fn deflection(&self) -> Vector3<f64> {
+        self.deflection
+    }
+
     /// Burr-centre velocity (m/s).
     pub fn burr_velocity(&self) -> Vector3<f64> {
         let b = &self.physics.bodies[self.burr.0];
@@ -287,6 +417,11 @@ impl HandheldWorld {
         b.reset_forces(true);
         b.reset_torques(true);
         b.add_force_at_point(vec_to_glam(f), vec_to_glam(&p.coords), true);
+    }
+
+    /// Pose of the bone's kinematic body now.
+    pub fn bone_pose(&self) -> Isometry3<f64> {
+        pose_to_na(self.physics.bodies[self.bone].position())
     }
 
     /// Moves the bone's kinematic body to `pose` at the end of the next step.
