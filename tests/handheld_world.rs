@@ -134,11 +134,11 @@ fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
             let q = w.slider_positions();
             let u = Vector3::from_fn(|i, _| servos[i].update(q0[i], q[i], 1e-3));
             w.set_drive_velocities(&u, 1e-3);
-            w.rest_on_bone(patch.take(), &Vector3::zeros(), &Vector3::z(), ball, k);
+            w.rest_on_bone(patch.take(), &Vector3::zeros(), &Vector3::z(), ball, k, 0.3);
             w.step();
             force = w.bone_surface_force().unwrap();
         }
-        // At rest the bone carries the push (and nothing sideways: frictionless, flat).
+        // At rest the bone carries the push (and nothing sideways: flat).
         assert!(
             (force.z - press).abs() < 0.05 * press,
             "{force:?} N at {k} N/m"

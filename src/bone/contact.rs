@@ -4,9 +4,12 @@
 //! The model (`run::plant::Plant::cut`): the filled voxels about the burr
 //! ([`super::Bone::patch`], taken again whenever the burr has moved 1 mm or a cut removed
 //! something) are a parry `Voxels` collider on the bone's body, and a ball on the burr rests on
-//! them through rapier's own contact: frictionless (a held burr may slide along the bone, the
-//! conservative case for the safety boundary), as stiff as the bone, against every voxel it
-//! touches (a groove's floor and walls at once). The ball is the burr less the voxels' half
+//! them through rapier's own contact: as stiff as the bone, against every voxel it touches (a
+//! groove's floor and walls at once), with the cutting model's Coulomb friction of steel on
+//! bone (`bone.friction_coefficient`, 0.3). A frictionless contact, the first reading, was not
+//! the conservative one: a held burr pushed at an angle slid off the groove's wall and off the
+//! block's side in air, below the boundary's plane (encoder fault, seed 99: 15 mm sideways in
+//! 1.4 s). The ball is the burr less the voxels' half
 //! diagonal (0.17 mm at 0.2 mm): a cut removes the voxels whose centres lie inside the burr,
 //! so the voxels it leaves can reach that far into it, and a ball of the full radius would
 //! start every stop interpenetrating the surface it had just cut (a 50–180 N kick at 300 N/mm).

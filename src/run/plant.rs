@@ -105,6 +105,8 @@ pub struct Plant {
     pub cutting: CuttingForce,
     /// The bone's contact stiffness against a stopped burr (N/m).
     contact_stiffness_n_per_m: f64,
+    /// Its friction coefficient (the cutting model's, steel on bone).
+    contact_friction: f64,
     /// Where the bone's patch under a stopped burr was taken (bone frame) and the bone's
     /// removed-voxel count then.
     patch: Option<(Vector3<f64>, usize)>,
@@ -138,6 +140,7 @@ impl Plant {
             bone: model.bone.clone(),
             cutting: CuttingForce::new(model.cutting),
             contact_stiffness_n_per_m: model.contact_stiffness_n_per_m,
+            contact_friction: model.cutting.friction_coefficient,
             patch: None,
             master: None,
             compliance: s.scenario.unit.deflects().then(|| s.scenario.unit.clone()),
@@ -236,6 +239,7 @@ impl Plant {
                 &normal,
                 ball,
                 self.contact_stiffness_n_per_m,
+                self.contact_friction,
             );
         } else {
             self.robot.leave_bone();

@@ -55,7 +55,7 @@ pub struct HandheldWorld {
 pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
 
 /// The contact of a burr that does not spin with the bone: a ball collider on the burr and the
-/// voxels about it on the bone's body (rapier's own contact, frictionless), the only two
+/// voxels about it on the bone's body (rapier's own contact), the only two
 /// colliders of the world; created at the first touch, so runs that never press a stopped
 /// burr step exactly as without it.
 struct BoneSurface {
@@ -205,9 +205,9 @@ impl HandheldWorld {
     /// `ball_radius_m`:
     /// `patch`, the filled voxels about the burr (bone frame, [`crate::bone::Bone::patch`]),
     /// replaces the last patch; `None` keeps it. `offset` (m, bone frame) shifts it (the burr's
-    /// deflection: the contact holds the rigid ball). The contact is rapier's (frictionless,
-    /// soft: a spring of stiffness `k_n_per_m` on the contact's projected mass along `normal`,
-    /// bone frame, damped enough to hold [`CONTACT_DESIGN_FORCE_N`]).
+    /// deflection: the contact holds the rigid ball). The contact is rapier's (Coulomb friction
+    /// `friction`; soft: a spring of stiffness `k_n_per_m` on the contact's projected mass along
+    /// `normal`, bone frame, damped enough to hold [`CONTACT_DESIGN_FORCE_N`]).
     pub fn rest_on_bone(
         &mut self,
         patch: Option<Voxels>,
@@ -215,18 +215,19 @@ impl HandheldWorld {
         normal: &Vector3<f64>,
         ball_radius_m: f64,
         k_n_per_m: f64,
+        friction: f64,
     ) {
         if self.surface.is_none() {
             let ball = ColliderBuilder::ball(ball_radius_m as f32)
                 .translation(point_to_glam(&self.burr.1))
                 .density(0.0)
-                .friction(0.0)
+                .friction(friction as f32)
                 .friction_combine_rule(CoefficientCombineRule::Min)
                 .build();
             // An empty stand-in until the first patch.
             let empty = ColliderBuilder::ball(1e-6)
                 .density(0.0)
-                .friction(0.0)
+                .friction(friction as f32)
                 .friction_combine_rule(CoefficientCombineRule::Min)
                 .enabled(false)
                 .build();
