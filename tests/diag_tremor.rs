@@ -328,9 +328,12 @@ fn diag_guard() {
             slider: 1,
         });
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("encoder") {
-        // sweeps/safety_encoder.toml: slider 1's encoder 1 mm off for 1 s from 2 s.
+        // sweeps/safety_encoder.toml: slider 1's encoder 1 mm off for 0.5 s from 2 s.
         s.scenario.faults.encoder = Some(surgbench::safety::faults::EncoderFault {
-            timing: t1,
+            timing: surgbench::safety::faults::Timing {
+                duration_s: 0.5,
+                ..t1
+            },
             slider: 1,
             mode: surgbench::safety::faults::EncoderMode::Glitch,
             glitch_mm: 1.0,

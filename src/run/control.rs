@@ -137,6 +137,7 @@ impl Control {
                 following_error_m: gs.following_error_mm * 1e-3,
                 following_time_s: gs.following_time_s,
                 max_slider_speed_m_s: model.drive.max_speed_m_s,
+                restart_dwell_s: gs.restart_dwell_s,
             };
             // The tracker alone always (a view an IMU fault cannot mislead), and the IMU
             // fused with it when the guard has the IMU (a view the hand's motion between

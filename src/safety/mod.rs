@@ -36,6 +36,12 @@ pub struct GuardSection {
     /// a millimetre (the tracker-only view's error at the start of the safety pilots), more
     /// than any margin that leaves room to cut; false guards on the tracker alone.
     pub imu: bool,
+    /// After the burr was too deep, the spindle restarts only once every view has had the burr
+    /// clear for this long (s). Default 0.1: two of the tracker's 20 Hz frames, so that a
+    /// restart never rests on the IMU's view alone (misled for about 0.1 s when a bias jump
+    /// starts or ends) or on the tracker's view between frames, and a hand still pushing on the
+    /// held burr has time to show in both. A prior 0–0.3 s.
+    pub restart_dwell_s: f64,
 }
 
 impl Default for GuardSection {
@@ -48,6 +54,7 @@ impl Default for GuardSection {
             following_error_mm: 1.0,
             following_time_s: 0.02,
             imu: true,
+            restart_dwell_s: 0.1,
         }
     }
 }
@@ -106,6 +113,14 @@ pub const GUARD_KEYS: &[Key] = &[
         closed(1.0),
         "three of the loop's time constants; a second of a runaway slider is no guard",
     ),
+    Key::number(
+        "guard.restart_dwell_s",
+        "s",
+        "0.1",
+        closed(0.0),
+        closed(5.0),
+        "a prior 0–0.3 s (two 20 Hz frames); beyond 5 s the burr no longer cuts",
+    ),
 ];
 
 impl GuardSection {
@@ -118,6 +133,7 @@ impl GuardSection {
             self.lookahead_s,
             self.following_error_mm,
             self.following_time_s,
+            self.restart_dwell_s,
         ];
         for (k, x) in GUARD_KEYS[2..].iter().zip(v) {
             p.num(k, x);

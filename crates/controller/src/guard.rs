@@ -8,8 +8,11 @@
 //!   the boundary's normal back to the margin: the advance into the boundary stops, the
 //!   motion along it goes on. When the burr itself
 //!   (its encoders, in the same views) comes within half the margin, the spindle stops too
-//!   (a burr that does not spin rests on the bone instead of cutting into it) until it is
-//!   three quarters of the margin clear (the lift takes it to the whole margin).
+//!   (a burr that does not spin rests on the bone instead of cutting into it) until it has
+//!   been three quarters of the margin clear for `restart_dwell_s` (the lift takes it to the
+//!   whole margin): a spindle restarted against a hand still pushing plunges the burr at tens
+//!   of mm/s, faster than the drives lift it, so the restart waits for the tracker to confirm
+//!   what the IMU's view says.
 //! * **Tracking lost**: when no complete tracker sample (base and bone markers) was taken for
 //!   longer than `tracking_loss_s`, the spindle stops (no cutting) and the robot holds its last
 //!   command, until tracking returns.
@@ -79,6 +82,8 @@ pub struct GuardParams {
     pub following_time_s: f64,
     /// The drives' top speed (m/s): an encoder moving faster has glitched.
     pub max_slider_speed_m_s: f64,
+    /// A burr too deep is let cut again only after every view has had it clear this long (s).
+    pub restart_dwell_s: f64,
 }
 
 /// A law with a guard around it.
@@ -103,8 +108,10 @@ pub struct Guarded {
     following_since: Option<f64>,
     drive_fault: bool,
     /// Whether the burr is too deep to cut (with hysteresis: half the margin in, three
-    /// quarters out; the lift brings it to the whole margin).
+    /// quarters out for `restart_dwell_s`; the lift brings it to the whole margin).
     too_deep: bool,
+    /// Since when a burr too deep has been clear (three quarters of the margin).
+    clear_since: Option<f64>,
 }
 
 impl Guarded {
@@ -136,6 +143,7 @@ impl Guarded {
             following_since: None,
             drive_fault: false,
             too_deep: false,
+            clear_since: None,
         }
     }
 
@@ -255,11 +263,25 @@ impl Controller for Guarded {
                     .min_by(|a, b| a.total_cmp(b))
             });
             let margin = self.params.margin_m;
+            let dwell = self.params.restart_dwell_s;
             self.too_deep = match measured {
-                Some(c) if c < 0.5 * margin => true,
-                Some(c) if c > 0.75 * margin => false,
+                Some(c) if c < 0.5 * margin => {
+                    self.clear_since = None;
+                    true
+                }
+                Some(c) if c > 0.75 * margin && self.too_deep => {
+                    let since = *self.clear_since.get_or_insert(inputs.t);
+                    inputs.t - since < dwell
+                }
+                Some(_) if self.too_deep => {
+                    self.clear_since = None;
+                    true
+                }
                 _ => self.too_deep,
             };
+            if !self.too_deep {
+                self.clear_since = None;
+            }
             let lowest = burr_at(&out.q_cmd).and_then(|b| {
                 views
                     .iter()
@@ -337,6 +359,7 @@ mod tests {
                 following_error_m: 1e-3,
                 following_time_s: 0.02,
                 max_slider_speed_m_s: 0.0237,
+                restart_dwell_s: 0.1,
             },
         )
     }
@@ -475,6 +498,19 @@ mod tests {
         let last = out.last().unwrap();
         assert_eq!(last.guard, Some(GuardState::Retracting));
         assert!(last.spindle_on);
+        // It restarts only once the burr has been clear for the dwell: the same lift without
+        // a dwell restarts it that much earlier.
+        let restart =
+            |out: &[Outputs]| first + out[first..].iter().position(|o| o.spindle_on).unwrap();
+        let mut params = c.params;
+        params.restart_dwell_s = 0.0;
+        let mut eager = guarded_on(&g, path, params);
+        let eager = run(&mut eager, base, f64::INFINITY, 600);
+        let (late, early) = (restart(&out), restart(&eager));
+        assert!(
+            late >= early + 99 && late <= early + 101,
+            "restarted at tick {late} with a 0.1 s dwell, {early} without"
+        );
     }
 
     #[test]
