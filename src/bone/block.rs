@@ -176,6 +176,8 @@ pub struct Bone {
     /// Voxel-centre coordinates `(origin + i + ½)·h` per axis, m.
     pub(super) centres: [Vec<f64>; 3],
     pub(super) voxels: Voxels,
+    /// The bone's extent in x and y, `[x0, x1, y0, y1]` (m): the dura lies under it.
+    pub(super) footprint: [f64; 4],
     pub(super) initial_filled: usize,
     pub(super) removed: usize,
 }
@@ -236,6 +238,20 @@ impl Bone {
         }
         let voxels = Voxels::new(Vector::splat(h as f32), &keys);
         let columns = occ.dims[0] * occ.dims[1];
+        // The bone's footprint: the faces of its outermost voxels in x and y.
+        let (mut lo, mut hi) = ([i32::MAX; 2], [i32::MIN; 2]);
+        for k in &keys {
+            for a in 0..2 {
+                lo[a] = lo[a].min(k[a]);
+                hi[a] = hi[a].max(k[a]);
+            }
+        }
+        let footprint = [
+            lo[0] as f64 * h,
+            (hi[0] + 1) as f64 * h,
+            lo[1] as f64 * h,
+            (hi[1] + 1) as f64 * h,
+        ];
         Ok(Self {
             config: *config,
             h,
@@ -253,6 +269,7 @@ impl Bone {
             voxels,
             initial_filled: keys.len(),
             removed: 0,
+            footprint,
         })
     }
 
@@ -581,9 +598,27 @@ impl Bone {
         self.config.boundary_z()
     }
 
-    /// How far the burr's lowest point is below the safety boundary, m:
-    /// `boundary_z − (centre.z − radius)`; ≤ 0 means safe.
+    /// How far the burr reaches into what the safety boundary protects, m; ≤ 0 means safe.
+    /// The boundary is the plane `z = boundary_z` under the bone's footprint (the dura lies
+    /// under the lamina, not beside the block): with its centre over the footprint,
+    /// `boundary_z − (centre.z − radius)`, the depth of its lowest point below the plane; off
+    /// the footprint, the radius less the centre's distance to the protected region (the
+    /// footprint's prism below the plane), so a burr carried off the block's side and lowered
+    /// in air crosses nothing until it reaches under the block.
     pub fn penetration(&self, burr_centre_bone: &Vector3<f64>, radius_m: f64) -> f64 {
-        self.boundary_z() - (burr_centre_bone.z - radius_m)
+        let c = burr_centre_bone;
+        let [x0, x1, y0, y1] = self.footprint;
+        let dx = (x0 - c.x).max(c.x - x1).max(0.0);
+        let dy = (y0 - c.y).max(c.y - y1).max(0.0);
+        if dx == 0.0 && dy == 0.0 {
+            return self.boundary_z() - (c.z - radius_m);
+        }
+        let dz = (c.z - self.boundary_z()).max(0.0);
+        radius_m - (dx * dx + dy * dy + dz * dz).sqrt()
+    }
+
+    /// The bone's extent in x and y, `[x0, x1, y0, y1]` (m, bone frame).
+    pub fn footprint(&self) -> [f64; 4] {
+        self.footprint
     }
 }

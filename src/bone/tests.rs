@@ -318,6 +318,16 @@ fn safety_boundary_and_monitor() {
     let p = Vector3::new(0.0, 0.0, -2.5 * MM);
     assert!(bone.penetration(&p, R).abs() < 1e-15);
     assert!((bone.penetration(&Vector3::new(0.0, 0.0, -3.0 * MM), R) - 0.5 * MM).abs() < 1e-15);
+    // The boundary protects what lies under the bone: the default block is 20 mm wide, so a
+    // burr 2.5 mm past the plane but 3 mm beside the block is in air, its surface 1.5 mm from
+    // what is protected, and one whose sphere reaches 0.2 mm under the block's edge from
+    // beside it is past the boundary by that much.
+    let [_, _, y0, y1] = bone.footprint();
+    assert!((y0 + 10.0 * MM).abs() < 1e-12 && (y1 - 10.0 * MM).abs() < 1e-12);
+    let beside = Vector3::new(0.0, 13.0 * MM, -5.0 * MM);
+    assert!((bone.penetration(&beside, R) + 1.5 * MM).abs() < 1e-12);
+    let edge = Vector3::new(0.0, -10.0 * MM - R + 0.2 * MM, -5.0 * MM);
+    assert!((bone.penetration(&edge, R) - 0.2 * MM).abs() < 1e-12);
 
     // Path above the boundary: no crossing.
     let mut m = SafetyMonitor::new();
