@@ -799,9 +799,9 @@ const CONTACT_STIFFNESS: Key = Key::number(
     "bone.contact_stiffness_n_per_mm",
     "N/mm",
     "300",
-    closed(1.0),
+    closed(100.0),
     closed(10_000.0),
-    "a stopped burr's contact with the bone (a prior, 200–500 N/mm: Hertz of the 3 mm burr on bone foam at 1–10 N; rapier's implicit soft contact)",
+    "a stopped burr's contact with the bone (a prior, 200–500 N/mm: Hertz of the 3 mm burr on bone foam at 1–10 N); softer settles too slowly (40 N / (k · 3 mm/s): 0.13 s at 100)",
 );
 const Q1: Key = Key::number(
     "path.q1_mm",

@@ -10,20 +10,21 @@ fn urdf() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models/handheld/handheld.urdf")
 }
 
-#[test]
-fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
+/// The shipped robot's world, its burr at home at `burr`, and its drive.
+fn world(burr: Point3<f64>) -> (HandheldWorld, DriveParams) {
     let path = urdf();
     let g = surgbench::models::handheld_geometry_of(&path).unwrap();
     let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
     let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
-    let mut w = HandheldWorld::new(
-        &path,
-        &g,
-        &Point3::origin(),
-        &SolverSettings::default(),
-        &drive,
-    )
-    .unwrap();
+    let w = HandheldWorld::new(&path, &g, &burr, &SolverSettings::default(), &drive).unwrap();
+    (w, drive)
+}
+
+#[test]
+fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
+    let path = urdf();
+    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
+    let (mut w, drive) = world(Point3::origin());
     assert!((w.total_mass() - 1.07).abs() < 1e-9, "{}", w.total_mass());
     let hold = w.base_pose().translation.vector;
     let gravity = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
@@ -91,10 +92,6 @@ fn both_urdfs_load_into_rapier() {
 fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
     use rapier3d::parry::math::{IVector, Vector};
     use rapier3d::parry::shape::Voxels;
-    let path = urdf();
-    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
-    let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
-    let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
     let h = 2e-4;
     let ball = 1.5e-3 - 0.5 * 3f64.sqrt() * h;
     // A slab of 0.2 mm voxels whose top face is the plane z = 0 (world = bone frame).
@@ -106,14 +103,7 @@ fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
     // (stiffness N/m, the push on the base N): the bone's 300 N/mm under a light and the
     // hand's hardest push (20 N), and a soft contact.
     for (k, press) in [(3e5, 5.0), (3e4, 5.0), (3e5, 20.0)] {
-        let mut w = HandheldWorld::new(
-            &path,
-            &g,
-            &Point3::new(0.0, 0.0, ball + 2e-5),
-            &SolverSettings::default(),
-            &drive,
-        )
-        .unwrap();
+        let (mut w, drive) = world(Point3::new(0.0, 0.0, ball + 2e-5));
         let hold = w.base_pose().translation.vector;
         let weight = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
         let q0 = w.slider_positions();

@@ -76,23 +76,22 @@ fn an_occlusion_longer_than_the_threshold_stops_the_spindle_within_a_tick_of_it(
 }
 
 /// The deepest the burr sat in uncut bone while the guard held it with the spindle stopped
-/// from `from_s` on (mm, the cap depth of the material inside its sphere), and the run's
-/// crossings.
-fn held_depth_mm(s: &LoadedScenario, seed: u64, from_s: f64) -> (f64, usize) {
+/// from `from_s` on (mm, the cap depth of the material inside its sphere), the largest force
+/// the bone put on it then (N), and the run's crossings.
+fn held_depth_mm(s: &LoadedScenario, seed: u64, from_s: f64) -> (f64, f64, usize) {
     let m = Model::compile(s).expect("compiles");
     let radius = 0.5e-3 * s.scenario.robot.burr_diameter_mm;
-    let mut deepest: f64 = 0.0;
+    let (mut deepest, mut force): (f64, f64) = (0.0, 0.0);
     let r = run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {
-        if !f.spindle_on {
+        if !f.spindle_on && f.t >= from_s {
             let c = f.bone.inverse() * f.burr;
             let (v, _) = f.bone_model.overlap(&c.coords, radius);
-            if f.t >= from_s {
-                deepest = deepest.max(surgbench::bone::cap_depth_m(v, radius) * 1e3);
-            }
+            deepest = deepest.max(surgbench::bone::cap_depth_m(v, radius) * 1e3);
+            force = force.max(f.cutting_force.norm());
         }
     })
     .expect("runs");
-    (deepest, r.safety_crossings)
+    (deepest, force, r.safety_crossings)
 }
 
 #[test]
@@ -103,24 +102,19 @@ fn a_burr_held_with_its_spindle_stopped_rests_on_the_bone_instead_of_sinking_in(
         timing: timing(0.8, 1.0),
         marker: Marker::Base,
     });
-    let (depth, crossings) = held_depth_mm(&s, 1, 0.8);
+    let (depth, force, crossings) = held_depth_mm(&s, 1, 0.8);
     assert_eq!(crossings, 0);
-    eprintln!("held {depth} mm deep");
-    // The hand's few newtons over the bone's 300 N/mm: tens of micrometres beyond the voxels'
-    // half diagonal (0.17 mm: the voxels a cut leaves reach that far into the burr, and the
-    // contact's ball is the burr less it), not the 1.5 mm to the boundary.
+    eprintln!("held {depth} mm deep, pushed with up to {force} N");
+    // The bone is what holds it: the hand pushes on the held burr with newtons ...
+    assert!(force > 1.0, "the bone pushed with {force} N at most");
+    // ... which over the bone's 300 N/mm sink it tens of micrometres beyond the voxels' half
+    // diagonal (0.17 mm: the voxels a cut leaves reach that far into the burr, and the
+    // contact's ball is the burr less it), not the 1.5 mm to the boundary. (How far a force
+    // sinks it at a given stiffness: tests/handheld_world.rs.)
     let half_diagonal = 0.5 * 3f64.sqrt() * s.scenario.bone.voxel_mm;
     assert!(
         depth < half_diagonal + 0.05,
         "held {depth} mm deep in uncut bone"
-    );
-    // The contact is what holds it: at the softest stiffness allowed the burr sinks deeper.
-    s.scenario.bone.contact_stiffness_n_per_mm = Some(1.0);
-    let (soft, _) = held_depth_mm(&s, 1, 0.8);
-    eprintln!("held {soft} mm deep at 1 N/mm");
-    assert!(
-        soft > depth,
-        "{soft} mm at 1 N/mm against {depth} mm at 300 N/mm"
     );
 }
 

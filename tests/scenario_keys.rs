@@ -82,7 +82,7 @@ fn serde_keys() -> Vec<String> {
     s.robot.calibration = Some("unit.json".into());
     s.bone.specific_energy_j_per_mm3 = Some(2.5e-4);
     s.bone.friction_coefficient = Some(0.3);
-    s.bone.contact_stiffness_n_per_mm = Some(20.0);
+    s.bone.contact_stiffness_n_per_mm = Some(300.0);
     if let Some(t) = s.teleop.as_mut() {
         t.force_feedback_scale = Some(0.3);
     }

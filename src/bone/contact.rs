@@ -22,7 +22,10 @@
 //! over 200–500 N/mm; the tool's own 500 N/mm (`[unit] tool_stiffness_n_per_mm`) comes in
 //! series through the burr's deflection under the contact's force. rapier's soft contact is a
 //! spring on the contact's projected mass, implicit, so the stiffness sets its natural
-//! frequency `√(k/m)` (critically damped) and any of these holds at the 1 kHz step. The
+//! frequency `√(k/m)` and any of these holds at the 1 kHz step; its damping is raised until
+//! 40 N fits under rapier's 3 mm/s position-correction cap (critically damped it creeps through
+//! under a few newtons), so it settles with the time constant 40 N / (k · 3 mm/s), 44 ms at
+//! 300 N/mm (the key's lowest, 100 N/mm, 0.13 s). The
 //! bench's first contact, an explicit penalty spring on the overlap read as a spherical cap
 //! ([`resting_plane`]'s), did not: at 100 N/mm guarded runs burst 26–46 mm through the
 //! boundary, the 20 N/mm it was held to let the hand's 19 N sink a stopped burr 0.95 mm, and

@@ -262,7 +262,8 @@ impl HandheldWorld {
             // F the depth is F/k, so a critically damped spring would need more than the cap
             // beyond 6 mN·s/m × mω (about 1.5 N here) and then creep through the bone. The
             // damping ratio is raised until `CONTACT_DESIGN_FORCE_N` fits under the cap; the
-            // static stiffness stays k.
+            // static stiffness stays k, reached with the time constant 2ζ/ω = F/(k·cap): 44 ms
+            // at 300 N/mm, 0.13 s at the key's lowest, 100 N/mm.
             let v_cap = self
                 .physics
                 .integration_parameters
