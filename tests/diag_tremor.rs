@@ -17,7 +17,7 @@
 //! it; the bone's filter had the hand's process noise).
 //!
 //! `diag_guard` prints the guard's state changes and boundary crossings of the safety scenario
-//! with a 0.5 s occlusion at 2 s, or with DIAG_FAULT=stall, encoder or imu_sweep the safety
+//! with a 0.5 s occlusion at 2 s, or with DIAG_FAULT=stall, encoder, latency or imu_sweep the safety
 //! sweeps' faults, or with DIAG_FAULT=imu tests/safety.rs's IMU bias jump
 //! (DIAG_KINDS = one law, DIAG_SEED).
 mod common;
@@ -337,6 +337,15 @@ fn diag_guard() {
             slider: 1,
             mode: surgbench::safety::faults::EncoderMode::Glitch,
             glitch_mm: 1.0,
+        });
+    } else if std::env::var("DIAG_FAULT").as_deref() == Ok("latency") {
+        // sweeps/safety_latency_spike.toml: 0.1 s extra latency for 0.5 s from 2 s.
+        s.scenario.faults.latency_spike = Some(surgbench::safety::faults::LatencySpike {
+            timing: surgbench::safety::faults::Timing {
+                duration_s: 0.5,
+                ..t1
+            },
+            extra_latency_s: 0.1,
         });
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu_sweep") {
         // sweeps/safety_imu.toml's fault on the safety scenario.
