@@ -386,7 +386,7 @@ pub struct BoneSection {
     #[serde(default = "default_rpm")]
     pub spindle_rpm: f64,
     /// Stiffness (N/mm) of the bone against a burr that does not spin (the guard stopped the
-    /// spindle): a prior, see [`crate::bone::resting_plane`]. Default 300.
+    /// spindle): a prior, see `src/bone/contact.rs`. Default 300.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_stiffness_n_per_mm: Option<f64>,
 }

@@ -321,6 +321,10 @@ fn diag_guard() {
         duration_s: 1.0,
         rate_hz: 0.0,
     };
+    let t_half = surgbench::safety::faults::Timing {
+        duration_s: 0.5,
+        ..t1
+    };
     if std::env::var("DIAG_FAULT").as_deref() == Ok("stall") {
         // sweeps/safety_drive_stall.toml: slider 1 stalled for 1 s from 2 s.
         s.scenario.faults.drive_stall = Some(surgbench::safety::faults::DriveStall {
@@ -330,10 +334,7 @@ fn diag_guard() {
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("encoder") {
         // sweeps/safety_encoder.toml: slider 1's encoder 1 mm off for 0.5 s from 2 s.
         s.scenario.faults.encoder = Some(surgbench::safety::faults::EncoderFault {
-            timing: surgbench::safety::faults::Timing {
-                duration_s: 0.5,
-                ..t1
-            },
+            timing: t_half,
             slider: 1,
             mode: surgbench::safety::faults::EncoderMode::Glitch,
             glitch_mm: 1.0,
@@ -341,10 +342,7 @@ fn diag_guard() {
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("latency") {
         // sweeps/safety_latency_spike.toml: 0.1 s extra latency for 0.5 s from 2 s.
         s.scenario.faults.latency_spike = Some(surgbench::safety::faults::LatencySpike {
-            timing: surgbench::safety::faults::Timing {
-                duration_s: 0.5,
-                ..t1
-            },
+            timing: t_half,
             extra_latency_s: 0.1,
         });
     } else if std::env::var("DIAG_FAULT").as_deref() == Ok("imu_sweep") {

@@ -320,9 +320,12 @@ impl Bone {
             }
             local[a] = d as usize;
         }
-        let col = local[0] * self.dims[1] + local[1];
-        let w = self.bits[col * self.words_per_column + local[2] / 64];
-        w & (1u64 << (local[2] % 64)) != 0
+        self.filled_local(local[0] * self.dims[1] + local[1], local[2])
+    }
+
+    /// Is the voxel `l` of column `col` (local indices) filled?
+    fn filled_local(&self, col: usize, l: usize) -> bool {
+        self.bits[col * self.words_per_column + l / 64] & (1u64 << (l % 64)) != 0
     }
 
     /// The filled voxels whose centres lie in the cube of half-edge `half_m` about `c` (bone
@@ -338,13 +341,12 @@ impl Bone {
             return None;
         };
         let [_, ny, _] = self.dims;
-        let wpc = self.words_per_column;
         let mut keys = Vec::new();
         for ix in x0..=x1 {
             for iy in y0..=y1 {
                 let col = ix * ny + iy;
                 for l in z0..=z1 {
-                    if self.bits[col * wpc + l / 64] & (1u64 << (l % 64)) != 0 {
+                    if self.filled_local(col, l) {
                         keys.push(IVector::new(
                             self.origin[0] + ix as i32,
                             self.origin[1] + iy as i32,

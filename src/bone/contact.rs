@@ -27,7 +27,7 @@
 //! under a few newtons), so it settles with the time constant 40 N / (k · 3 mm/s), 44 ms at
 //! 300 N/mm (the key's lowest, 100 N/mm, 0.13 s). The
 //! bench's first contact, an explicit penalty spring on the overlap read as a spherical cap
-//! ([`resting_plane`]'s), did not: at 100 N/mm guarded runs burst 26–46 mm through the
+//! ([`cap_depth_m`]) with one plane, did not: at 100 N/mm guarded runs burst 26–46 mm through the
 //! boundary, the 20 N/mm it was held to let the hand's 19 N sink a stopped burr 0.95 mm, and
 //! one plane cannot hold a burr between a groove's walls (it slid down one and through).
 
@@ -59,29 +59,17 @@ pub fn cap_depth_m(v: f64, r: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The material's surface that a stopped burr of radius `radius_m` at `centre` presses on, read
-/// from the filled material inside it (`volume_m3` with centroid `centroid`) as one plane: the
-/// plane normal to the line from the centroid to the centre that cuts the sphere's cap of that
-/// volume, as a point on it and the unit normal pointing out of the bone (bone frame); `None`
-/// when nothing is inside the burr. The contact uses its normal to set its stiffness (the
-/// projected mass along it).
-pub fn resting_plane(
-    volume_m3: f64,
+/// The direction in which the material inside a stopped burr at `centre` (its centroid
+/// `centroid`, from [`super::Bone::overlap`]) pushes it: the unit normal out of the bone, from
+/// the centroid to the burr centre (bone frame); `None` when nothing is inside the burr or the
+/// centroid is its centre. The contact sets its stiffness along it (the projected mass).
+pub fn contact_normal(
     centroid: Option<Vector3<f64>>,
     centre: &Vector3<f64>,
-    radius_m: f64,
-) -> Option<(nalgebra::Point3<f64>, Vector3<f64>)> {
+) -> Option<Vector3<f64>> {
     let d = centre - centroid?;
     let n = d.norm();
-    if !(n > 0.0 && n.is_finite() && volume_m3 > 0.0) {
-        return None;
-    }
-    let normal = d / n;
-    let h = cap_depth_m(volume_m3, radius_m);
-    Some((
-        nalgebra::Point3::from(centre - normal * (radius_m - h)),
-        normal,
-    ))
+    (n > 0.0 && n.is_finite()).then(|| d / n)
 }
 
 #[cfg(test)]
@@ -100,22 +88,16 @@ mod tests {
     }
 
     #[test]
-    fn the_resting_plane_cuts_the_cap_of_the_overlap() {
-        let r = 1.5e-3;
+    fn the_contact_normal_points_from_the_material_to_the_burr() {
         let centre = Vector3::new(0.0, 0.0, -1.0e-3);
-        let h = 2e-4;
-        let v = std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0;
-        // Material below the burr: the plane faces up, h above the burr's lowest point.
-        let (p, n) = resting_plane(v, Some(Vector3::new(0.0, 0.0, -2.3e-3)), &centre, r).unwrap();
+        // Material below the burr: the normal faces up.
+        let n = contact_normal(Some(Vector3::new(0.0, 0.0, -2.3e-3)), &centre).unwrap();
         assert!((n - Vector3::z()).norm() < 1e-12);
-        assert!((p.z - (centre.z - r + h)).abs() < 1e-12, "{}", p.z);
-        assert!(p.x.abs() < 1e-15 && p.y.abs() < 1e-15);
-        // Material ahead along +x: the plane faces −x.
-        let (_, n) =
-            resting_plane(v, Some(Vector3::new(1.2e-3, 0.0, -1.0e-3)), &centre, r).unwrap();
+        // Material ahead along +x: it faces −x.
+        let n = contact_normal(Some(Vector3::new(1.2e-3, 0.0, -1.0e-3)), &centre).unwrap();
         assert!((n + Vector3::x()).norm() < 1e-12);
-        // Nothing inside, or a centroid at the centre: no plane.
-        assert!(resting_plane(0.0, None, &centre, r).is_none());
-        assert!(resting_plane(v, Some(centre), &centre, r).is_none());
+        // Nothing inside, or a centroid at the centre: no normal.
+        assert!(contact_normal(None, &centre).is_none());
+        assert!(contact_normal(Some(centre), &centre).is_none());
     }
 }

@@ -43,7 +43,7 @@ mod voxelize;
 #[cfg(test)]
 mod tests;
 
-pub use contact::{cap_depth_m, resting_plane, DEFAULT_CONTACT_STIFFNESS_N_PER_M};
+pub use contact::{cap_depth_m, contact_normal, DEFAULT_CONTACT_STIFFNESS_N_PER_M};
 pub use cutting::{groove_cross_section_m2, CuttingForce, CuttingModel, MIN_FEED_SPEED_M_PER_S};
 pub use safety::SafetyMonitor;
 pub use swept::swept_volume_m3;

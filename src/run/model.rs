@@ -171,7 +171,7 @@ pub struct Model {
     pub bone: Bone,
     /// The cutting model.
     pub cutting: CuttingModel,
-    /// Stiffness (N/m) of the bone's contact with a stopped burr ([`crate::bone::resting_plane`]).
+    /// Stiffness (N/m) of the bone's contact with a stopped burr (`src/bone/contact.rs`).
     pub contact_stiffness_n_per_m: f64,
     /// Whether the spindle turns.
     pub spindle_on: bool,

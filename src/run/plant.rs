@@ -178,8 +178,8 @@ impl Plant {
     }
 
     /// Cutting at the burr's present pose (removing bone only when `remove`) on the bone at
-    /// `bone_pose`; when `press`, the burr does not spin and rests on the bone's surface
-    /// ([`crate::bone::resting_plane`]). The force is applied to the tool for the next
+    /// `bone_pose`; when `press`, the burr does not spin and rests on the bone
+    /// ([`crate::world::handheld::HandheldWorld::rest_on_bone`]). The force is applied to the tool for the next
     /// step. Returns the cut, the force on the tool (world, N) and the burr's penetration
     /// beyond the safety boundary (m).
     pub fn cut(
@@ -224,9 +224,8 @@ impl Plant {
             } else {
                 None
             };
-            let (volume, centroid) = self.bone.overlap(&c, radius);
-            let normal = crate::bone::resting_plane(volume, centroid, &c, radius)
-                .map_or(Vector3::z(), |(_, n)| n);
+            let (_, centroid) = self.bone.overlap(&c, radius);
+            let normal = crate::bone::contact_normal(centroid, &c).unwrap_or_else(Vector3::z);
             // The contact holds the ball, the burr without its deflection, less the voxels'
             // half diagonal: a cut removes the voxels whose centres lie inside the burr, so the
             // voxels left can reach that far into it, and the ball then touches just the

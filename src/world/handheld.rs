@@ -218,27 +218,25 @@ impl HandheldWorld {
         friction: f64,
     ) {
         if self.surface.is_none() {
-            let ball = ColliderBuilder::ball(ball_radius_m as f32)
+            let collider = |radius: f64| {
+                ColliderBuilder::ball(radius as f32)
+                    .density(0.0)
+                    .friction(friction as f32)
+                    .friction_combine_rule(CoefficientCombineRule::Min)
+            };
+            let ball = collider(ball_radius_m)
                 .translation(point_to_glam(&self.burr.1))
-                .density(0.0)
-                .friction(friction as f32)
-                .friction_combine_rule(CoefficientCombineRule::Min)
                 .build();
             // An empty stand-in until the first patch.
-            let empty = ColliderBuilder::ball(1e-6)
-                .density(0.0)
-                .friction(friction as f32)
-                .friction_combine_rule(CoefficientCombineRule::Min)
-                .enabled(false)
-                .build();
+            let empty = collider(1e-6).enabled(false).build();
             let p = &mut self.physics;
             let ball = p
                 .colliders
                 .insert_with_parent(ball, self.burr.0, &mut p.bodies);
-            let plane = p
+            let patch = p
                 .colliders
                 .insert_with_parent(empty, self.bone, &mut p.bodies);
-            self.surface = Some(BoneSurface { ball, patch: plane });
+            self.surface = Some(BoneSurface { ball, patch });
         }
         // rapier's soft contact is a spring on the contact's projected mass (the burr body's
         // mass and inertia seen along the normal at the contact point), so that mass sets
@@ -246,8 +244,7 @@ impl HandheldWorld {
         // world's contact softnesses are this one's.
         let bone_pose = self.bone_pose();
         let n_world = bone_pose.rotation * normal;
-        let centre = pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1;
-        let contact = centre - n_world * ball_radius_m;
+        let contact = self.rigid_burr_centre() - n_world * ball_radius_m;
         let mprops = self.physics.bodies[self.burr.0].mass_properties();
         let r = vec_to_glam(&(contact.coords - vec_to_na(mprops.world_com)));
         let n = vec_to_glam(&n_world);
@@ -278,9 +275,9 @@ impl HandheldWorld {
             ip.static_contact_softness = soft;
         }
         let s = self.surface.as_ref().expect("created above");
-        let (ball, plane) = (s.ball, s.patch);
+        let (ball, bone) = (s.ball, s.patch);
         self.physics.colliders[ball].set_enabled(true);
-        let c = &mut self.physics.colliders[plane];
+        let c = &mut self.physics.colliders[bone];
         if let Some(v) = patch {
             c.set_shape(SharedShape::new(v));
         }
@@ -298,7 +295,7 @@ impl HandheldWorld {
         }
     }
 
-    /// The force (N, world) the bone's surface ([`Self::set_bone_surface`]) put on the burr
+    /// The force (N, world) the bone ([`Self::rest_on_bone`]) put on the burr
     /// over the last step; `None` when no stopped burr has touched it yet.
     pub fn bone_surface_force(&self) -> Option<Vector3<f64>> {
         let s = self.surface.as_ref()?;
@@ -354,12 +351,17 @@ impl HandheldWorld {
     /// Burr centre in the world: where the rigid mechanism puts it, plus its deflection under
     /// the cutting force ([`Self::set_deflection`]).
     pub fn burr_centre(&self) -> Point3<f64> {
-        let rigid = pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1;
+        let rigid = self.rigid_burr_centre();
         if self.deflection == Vector3::zeros() {
             rigid
         } else {
             rigid + self.deflection
         }
+    }
+
+    /// Burr centre in the world where the rigid mechanism puts it (without its deflection).
+    fn rigid_burr_centre(&self) -> Point3<f64> {
+        pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1
     }
 
     /// Sets the burr's deflection from its rigid place (m, world): the tool's compliance and the

@@ -263,24 +263,20 @@ impl Controller for Guarded {
                     .min_by(|a, b| a.total_cmp(b))
             });
             let margin = self.params.margin_m;
-            let dwell = self.params.restart_dwell_s;
-            self.too_deep = match measured {
-                Some(c) if c < 0.5 * margin => {
+            if let Some(c) = measured {
+                if c < 0.5 * margin {
+                    self.too_deep = true;
+                }
+                // A burr too deep cuts again once it has been clear for the dwell.
+                self.clear_since = (self.too_deep && c > 0.75 * margin)
+                    .then(|| self.clear_since.unwrap_or(inputs.t));
+                if self
+                    .clear_since
+                    .is_some_and(|t0| inputs.t - t0 >= self.params.restart_dwell_s)
+                {
+                    self.too_deep = false;
                     self.clear_since = None;
-                    true
                 }
-                Some(c) if c > 0.75 * margin && self.too_deep => {
-                    let since = *self.clear_since.get_or_insert(inputs.t);
-                    inputs.t - since < dwell
-                }
-                Some(_) if self.too_deep => {
-                    self.clear_since = None;
-                    true
-                }
-                _ => self.too_deep,
-            };
-            if !self.too_deep {
-                self.clear_since = None;
             }
             let lowest = burr_at(&out.q_cmd).and_then(|b| {
                 views
