@@ -67,10 +67,19 @@ fn an_occlusion_longer_than_the_threshold_stops_the_spindle_within_a_tick_of_it(
         stopped_at > onset && stopped_at <= onset + threshold + tick + 1e-9,
         "stopped at {stopped_at} s for an occlusion from {onset} s, threshold {threshold} s"
     );
-    // It runs again once the marker is back, and it held still while stopped.
-    let back = t.iter().filter(|x| x.0 > onset + 0.5 + 0.1).all(|x| x.1);
-    assert!(back, "the spindle restarts when tracking returns");
-    let held: Vec<_> = t[first_on..].iter().filter(|x| !x.1).map(|x| x.3).collect();
+    // It runs again once the marker is back (when the guard's views agree again: its IMU view
+    // dead-reckoned through the occlusion), and it held still while stopped.
+    let back = t
+        .iter()
+        .find(|x| x.0 > onset + 0.5 && x.1)
+        .expect("the spindle restarts when tracking returns");
+    eprintln!("runs again at {} s", back.0);
+    assert!(back.0 < onset + 0.5 + 0.5, "runs again at {} s", back.0);
+    let held: Vec<_> = t[first_on..]
+        .iter()
+        .filter(|x| x.2 == Some(GuardState::TrackingLost))
+        .map(|x| x.3)
+        .collect();
     assert!(held.windows(2).all(|w| w[0] == w[1]), "the robot holds");
     assert_eq!(r.safety_crossings, 0);
 }
@@ -96,8 +105,10 @@ fn held_depth_mm(s: &LoadedScenario, seed: u64, from_s: f64) -> (f64, f64, usize
 
 #[test]
 fn a_burr_held_with_its_spindle_stopped_rests_on_the_bone_instead_of_sinking_in() {
-    // A second of occlusion: the guard stops the spindle and holds while the hand pushes on.
+    // A second of occlusion: the guard stops the spindle and holds while the hand pushes on
+    // (a surgeon who does not hold still when the burr stops: the worst case).
     let mut s = guarded(ControllerKind::VirtualFixture, 2.5);
+    s.scenario.operator.holds_when_stopped = false;
     s.scenario.faults.occlusion = Some(Occlusion {
         timing: timing(0.8, 1.0),
         marker: Marker::Base,
@@ -115,6 +126,56 @@ fn a_burr_held_with_its_spindle_stopped_rests_on_the_bone_instead_of_sinking_in(
     assert!(
         depth < half_diagonal + 0.05,
         "held {depth} mm deep in uncut bone"
+    );
+}
+
+/// How far the hand's intended P_N was from the handle's (mm) at the last step of a stop of
+/// the spindle from `from_s` on, and how hard the hand pushed then (N).
+fn windup_mm(s: &LoadedScenario, seed: u64, from_s: f64) -> (f64, f64) {
+    let m = Model::compile(s).expect("compiles");
+    let (mut lead, mut push): (f64, f64) = (0.0, 0.0);
+    let mut stopped = false;
+    run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {
+        if f.t >= from_s && (stopped || !f.spindle_on) {
+            stopped = !f.spindle_on;
+            if stopped {
+                lead = (f.hand_target - f.p_n).norm() * 1e3;
+                push = f.hand_force.norm();
+            }
+        }
+    })
+    .expect("runs");
+    (lead, push)
+}
+
+#[test]
+fn a_surgeon_who_hears_the_burr_stop_holds_the_handle_instead_of_winding_up_the_grip() {
+    // Two seconds of occlusion. Once the stop has lasted the operator's visual delay, the
+    // hand holds the handle where it is: at the end its target is within the tremor (0.1 mm
+    // RMS per axis) and the learned cutting load's give (1–2 N over the grip's 500 N/m) of the
+    // handle. A hand that pushes on moves its target on (2 mm/s along the path) and corrects
+    // what it sees: its grip's spring winds up.
+    let mut s = guarded(ControllerKind::VirtualFixture, 3.5);
+    s.scenario.faults.occlusion = Some(Occlusion {
+        timing: timing(0.8, 2.0),
+        marker: Marker::Base,
+    });
+    let from = 0.8 + s.scenario.guard.tracking_loss_s + s.scenario.operator.visual_delay_s + 0.01;
+    let (held, held_push) = windup_mm(&s, 1, from);
+    s.scenario.operator.holds_when_stopped = false;
+    let (pushed, pushed_push) = windup_mm(&s, 1, from);
+    eprintln!(
+        "target to handle while stopped: {held:.3} mm ({held_push:.2} N) holding, \
+         {pushed:.3} mm ({pushed_push:.2} N) pushing on"
+    );
+    assert!(held < 1.5, "held: the target {held} mm from the handle");
+    assert!(
+        pushed > 3.0,
+        "pushing on: the target {pushed} mm from the handle"
+    );
+    assert!(
+        pushed_push > 2.0 * held_push,
+        "{pushed_push} N against {held_push} N"
     );
 }
 

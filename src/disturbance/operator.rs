@@ -27,7 +27,7 @@
 
 use super::random::Gaussian;
 use crate::validate::Problems as ParamError;
-use crate::validate::{closed, number, Key, Problems};
+use crate::validate::{closed, number, Key, Kind, Problems};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -126,6 +126,13 @@ pub struct OperatorParams {
     /// Log-sd of the drift RMS between trials (every axis by one factor e^(σZ)). Default 0.3:
     /// no figure; a prior (0–0.5) that `surgbench predict` samples.
     pub drift_trial_log_sd: f64,
+    /// A handheld surgeon who hears the burr stop (a guard stopping the spindle) holds the
+    /// handle where it is until it runs again, reacting to each change after `visual_delay_s`
+    /// (SPEC.md §6's 0.1–0.3 s; a simple auditory reaction falls within it). Default true;
+    /// false is the worst case, a hand whose intended course and corrections go on while the
+    /// bone holds the burr (the grip's spring winds up and flings the tool when it cuts again).
+    /// Handheld runs of the operator model only.
+    pub holds_when_stopped: bool,
 }
 
 impl OperatorParams {
@@ -174,6 +181,7 @@ impl Default for OperatorParams {
             tremor_band_hz: [6.0, 12.0],
             tremor_envelope_hz: [0.5, 1.0],
             tremor_envelope_depth: 0.5,
+            holds_when_stopped: true,
         }
     }
 }
@@ -197,7 +205,14 @@ pub const KEYS: &[Key] = &[
     TREMOR_ENVELOPE_DEPTH,
     TREMOR_TRIAL,
     DRIFT_TRIAL,
+    HOLDS_WHEN_STOPPED,
 ];
+const HOLDS_WHEN_STOPPED: Key = Key::other(
+    "operator.holds_when_stopped",
+    "true",
+    Kind::Bool,
+    "a surgeon who hears the burr stop holds the handle until it runs again (after operator.visual_delay_s); false: the hand pushes on (the worst case)",
+);
 
 const TREMOR_TRIAL: Key = Key::number(
     "operator.tremor_trial_log_sd",

@@ -82,6 +82,40 @@ pub struct Hand {
     prev_velocity: Vector3<f64>,
     /// The learned counter-force to the steady load (world, N).
     load_comp: Vector3<f64>,
+    /// The surgeon's reaction to the spindle stopping (handheld, operator model only).
+    pause: Pause,
+}
+
+/// A handheld surgeon hears the burr stop (a guard stops it) and holds the handle where it is
+/// until it runs again: each change is acted upon once it has lasted the operator's
+/// `visual_delay_s` (SPEC §6: an effective delay of 0.1–0.3 s; a simple auditory reaction is
+/// within it), so a stop shorter than that goes unnoticed. Without it the model's intent walks
+/// on and its corrections of the deviation it sees accumulate while the bone holds the burr:
+/// the grip's spring winds up (13 mm, 7 N sideways after 1.5 s of intermittent stops,
+/// `predictive_fixture` IMU-fault seed 71) and flings the tool at 100 mm/s when the burr cuts
+/// again. After a hold the intended course goes on from where the hand held (the operator
+/// corrects what is left through what it sees, as any deviation).
+#[derive(Clone, Copy, Debug)]
+struct Pause {
+    /// The spindle is stopped now.
+    stopped: bool,
+    /// Since when it has been in that state (s).
+    since: f64,
+    /// Where the hand holds the handle (P_N, task frame), while it holds.
+    hold: Option<Vector3<f64>>,
+    /// What the intended course is shifted by after the holds so far (task frame, m).
+    offset: Vector3<f64>,
+}
+
+impl Default for Pause {
+    fn default() -> Pause {
+        Pause {
+            stopped: false,
+            since: f64::NEG_INFINITY,
+            hold: None,
+            offset: Vector3::zeros(),
+        }
+    }
 }
 
 /// What the hand did in one step.
@@ -105,6 +139,7 @@ impl Hand {
             target,
             prev_velocity: Vector3::zeros(),
             load_comp: Vector3::zeros(),
+            pause: Pause::default(),
         }
     }
 
@@ -139,17 +174,33 @@ impl Hand {
 
     /// One step of a handheld run at time `t`: the operator, having seen `seen`, moves on and
     /// pushes the base of `robot` along its intention, resisting deviations with its impedance
-    /// and the learned share of the steady load `felt` (the last step's cutting force).
+    /// and the learned share of the steady load `felt` (the last step's cutting force); with
+    /// the spindle `stopped` it holds the handle ([`Pause`]).
     pub fn push_base(
         &mut self,
         t: f64,
         dt: f64,
         seen: Option<Vector3<f64>>,
         felt: &Vector3<f64>,
+        stopped: bool,
         robot: &mut HandheldWorld,
     ) -> HandAction {
-        let (target_task, target_vel_task) = self.intent.at(t, dt, seen);
-        let target_acc_task = (target_vel_task - self.prev_velocity) / dt;
+        let Some(Grip::Base {
+            task_world,
+            p_home_base,
+            ..
+        }) = &self.grip
+        else {
+            unreachable!("push_base on a handheld grip")
+        };
+        let held = task_world.inverse() * (robot.base_pose() * p_home_base);
+        let (target_task, target_vel_task, switched) = self.intended(t, dt, seen, stopped, &held);
+        let target_acc_task = if switched {
+            // The hold starts or ends: no impulse of the intended motion's step.
+            Vector3::zeros()
+        } else {
+            (target_vel_task - self.prev_velocity) / dt
+        };
         self.prev_velocity = target_vel_task;
         let Some(Grip::Base {
             task_world,
@@ -184,6 +235,52 @@ impl Hand {
             target,
             force: f_hand - gravity,
         }
+    }
+
+    /// The intended position and velocity of P_N (task frame) at `t`, the spindle `stopped`
+    /// and the handle's P_N at `held`, and whether a hold starts or ends at this step.
+    fn intended(
+        &mut self,
+        t: f64,
+        dt: f64,
+        seen: Option<Vector3<f64>>,
+        stopped: bool,
+        held: &Point3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, bool) {
+        let op = match &mut self.intent {
+            Intent::Operator(op) if op.params().holds_when_stopped => op,
+            // A replayed trajectory is what it is.
+            intent => {
+                let (p, v) = intent.at(t, dt, seen);
+                return (p, v, false);
+            }
+        };
+        let pause = &mut self.pause;
+        if stopped != pause.stopped {
+            pause.stopped = stopped;
+            pause.since = t;
+        }
+        let holding = if t - pause.since >= op.params().visual_delay_s {
+            pause.stopped
+        } else {
+            !pause.stopped
+        };
+        // Holding, it neither moves on nor corrects what it sees; its tremor goes on.
+        let p = op.step(t, dt, if holding { None } else { seen });
+        let (tremor, tremor_vel) = op.tremor_at(t);
+        if holding {
+            let starts = pause.hold.is_none();
+            let h = *pause.hold.get_or_insert(held.coords);
+            return (h + tremor, tremor_vel, starts);
+        }
+        let ends = match pause.hold.take() {
+            Some(h) => {
+                pause.offset = h + tremor - p;
+                true
+            }
+            None => false,
+        };
+        (p + pause.offset, op.velocity(), ends)
     }
 
     /// One step of a teleoperated run at time `t`: the operator (moving on only while

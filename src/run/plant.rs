@@ -180,8 +180,9 @@ impl Plant {
     /// Cutting at the burr's present pose (removing bone only when `remove`) on the bone at
     /// `bone_pose`; when `press`, the burr does not spin and rests on the bone
     /// ([`crate::world::handheld::HandheldWorld::rest_on_bone`]). The force is applied to the tool for the next
-    /// step. Returns the cut, the force on the tool (world, N) and the burr's penetration
-    /// beyond the safety boundary (m).
+    /// step. Returns the cut, the force on the tool (world, N: the cutting model's and the
+    /// surface's push on a resting burr), the cutting model's share of it alone (world, N) and
+    /// the burr's penetration beyond the safety boundary (m).
     pub fn cut(
         &mut self,
         bone_pose: &Isometry3<f64>,
@@ -190,7 +191,7 @@ impl Plant {
         dt: f64,
         remove: bool,
         press: bool,
-    ) -> (Cut, Vector3<f64>, f64) {
+    ) -> (Cut, Vector3<f64>, Vector3<f64>, f64) {
         let burr_bone = bone_pose.inverse() * self.robot.burr_centre();
         let cut = if remove {
             self.bone.cut(&burr_bone.coords, radius)
@@ -243,12 +244,12 @@ impl Plant {
         } else {
             self.robot.leave_bone();
         }
-        let f_world = bone_pose.rotation * f_bone;
-        self.robot.set_burr_force(&f_world);
+        let f_cutting = bone_pose.rotation * f_bone;
+        self.robot.set_burr_force(&f_cutting);
         // What the burr feels: the applied forces and the surface's push of the last step.
         let f_world = match self.robot.bone_surface_force() {
-            Some(f) => f_world + f,
-            None => f_world,
+            Some(f) => f_cutting + f,
+            None => f_cutting,
         };
         if let Some(u) = &self.compliance {
             // The force acts on the tool; the burr gives way along it.
@@ -256,7 +257,7 @@ impl Plant {
             self.robot.set_deflection(&d);
         }
         let penetration = self.bone.penetration(&burr_bone.coords, radius);
-        (cut, f_world, penetration)
+        (cut, f_world, f_cutting, penetration)
     }
 
     /// Advances every world by one physics step.

@@ -264,9 +264,14 @@ fn run(
         .unwrap_or([0.0; 3]);
     let mut haptic_force = Vector3::zeros();
     let mut slave_target = teleop.map_or(Point3::origin(), |tm| tm.mapping.slave_ref);
-    // The last step's cutting force (the tool's force sensor reads it; the handheld operator
-    // adapts to it) and the force feedback the teleoperated operator adapts to.
+    // The last step's force on the tool (the tool's force sensor reads it: the cutting model's
+    // and a resting burr's push from the bone) and the force feedback the teleoperated
+    // operator adapts to.
     let mut f_cut = Vector3::zeros();
+    // The cutting model's share alone, the load the handheld operator learns: a stopped burr's
+    // rest on the bone is a wall, not a load (learning the wall's reaction integrates the grip's
+    // pull into an ever harder push that flings the tool when the wall gives way).
+    let mut f_load = Vector3::zeros();
     let mut f_feedback = Vector3::zeros();
     let mut last_progress = 0;
     let held_body = if teleop.is_some() { "link5" } else { "base" };
@@ -311,7 +316,14 @@ fn run(
                     let e = task_world.inverse() * burr;
                     Some(Vector3::new(0.0, e.y, e.z))
                 };
-                hand.push_base(t, dt, perceived, &f_cut, &mut plant.robot)
+                hand.push_base(
+                    t,
+                    dt,
+                    perceived,
+                    &f_load,
+                    measuring && model.spindle_on && !spindle,
+                    &mut plant.robot,
+                )
             }
             Some(m) => {
                 // It watches the slave's burr against the drawn path (as unassisted), judging
@@ -408,7 +420,7 @@ fn run(
         if k == rates.pre_steps {
             plant.entry_hole(radius);
         }
-        let (cut, f, penetration) = plant.cut(
+        let (cut, f, f_cutting, penetration) = plant.cut(
             &bone_pose,
             model.spindle_on && spindle,
             radius,
@@ -417,6 +429,7 @@ fn run(
             measuring && !spindle,
         );
         f_cut = f;
+        f_load = f_cutting;
         if opts.inject_nan_at_step == Some(k) {
             // A fault for testing the guard below: the cutting model returns a NaN force.
             f_cut = Vector3::repeat(f64::NAN);
