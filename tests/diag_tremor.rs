@@ -306,6 +306,9 @@ fn diag_guard() {
     if let Ok(x) = std::env::var("DIAG_MARGIN") {
         s.scenario.guard.margin_mm = x.parse().unwrap();
     }
+    if let Ok(x) = std::env::var("DIAG_SIGMAS") {
+        s.scenario.guard.disagreement_sigmas = x.parse().unwrap();
+    }
     // The IMU bias jump of sweeps/safety_imu.toml and tests/safety.rs: 50 mg, 1 °/s, 2 s from 1 s.
     let imu_jump = surgbench::safety::faults::ImuFault {
         timing: surgbench::safety::faults::Timing {
@@ -392,9 +395,15 @@ fn diag_guard() {
             );
             if traced {
                 println!(
-                    "    force {:.2?} N, base {:.2?} mm",
+                    "    force {:.2?} N, base {:.2?} mm, guard's clearances (tracker, IMU, law) {:.2?} mm",
                     f.cutting_force.as_slice(),
-                    (f.base.translation.vector * 1e3).as_slice()
+                    (f.base.translation.vector * 1e3).as_slice(),
+                    f.control.guard_clearance.map(|c| c.map(|x| x * 1e3))
+                );
+                println!(
+                    "    hand target - P_N {:.2?} mm, hand force {:.2?} N",
+                    ((f.hand_target - f.p_n) * 1e3).as_slice(),
+                    f.hand_force.as_slice()
                 );
             }
             last_state = f.control.guard;

@@ -327,6 +327,8 @@ pub struct Recorder {
     estimate_sd: Series,
     innovation: Series,
     guard: Series,
+    /// The guard's clearances in its views (tracker, IMU, law's; mm).
+    clearance: Series,
     spindle: Series,
     faults: Series,
     groove: Windowed,
@@ -391,6 +393,7 @@ impl Recorder {
             estimate_sd: Series::new("plots/estimator/base_sd_mm", 3),
             innovation: Series::new("plots/estimator/innovation_nis", 1),
             guard: Series::new("plots/safety/guard_state", 1),
+            clearance: Series::new("plots/safety/clearance_mm", 3),
             spindle: Series::new("plots/safety/spindle_on", 1),
             faults: Series::new("plots/faults/active", FAULT_KINDS),
             groove: Windowed::new(
@@ -798,6 +801,9 @@ impl Recorder {
         if f.master.is_none() {
             let g = f.control.guard.map_or(-1.0, |g| g.level());
             self.guard.push(rec, k, t, &[g])?;
+            if let Some(c) = f.control.guard_clearance {
+                self.clearance.push(rec, k, t, &c.map(|x| x * 1e3))?;
+            }
             self.spindle
                 .push(rec, k, t, &[if f.spindle_on { 1.0 } else { 0.0 }])?;
             let bits: [f64; FAULT_KINDS] =
@@ -909,6 +915,7 @@ impl Recorder {
             &mut self.estimate_sd,
             &mut self.innovation,
             &mut self.guard,
+            &mut self.clearance,
             &mut self.spindle,
             &mut self.faults,
         ] {

@@ -59,6 +59,8 @@ pub struct Commands {
     pub estimate: Option<Estimate>,
     /// The guard's state, when guarded.
     pub guard: Option<GuardState>,
+    /// The guard's clearances in its views (m; tracker, IMU, law's), when guarded.
+    pub guard_clearance: Option<[f64; 3]>,
     /// The drives' velocity offsets, if the law sends them.
     pub velocity_offset: Option<Vector3<f64>>,
 }
@@ -138,6 +140,7 @@ impl Control {
                 following_time_s: gs.following_time_s,
                 max_slider_speed_m_s: model.drive.max_speed_m_s,
                 restart_dwell_s: gs.restart_dwell_s,
+                disagreement_sigmas: gs.disagreement_sigmas,
             };
             // The tracker alone always (a view an IMU fault cannot mislead), and the IMU
             // fused with it when the guard has the IMU (a view the hand's motion between
@@ -194,6 +197,7 @@ impl Control {
                     spindle_on: out.spindle_on,
                     estimate: out.estimate,
                     guard: out.guard,
+                    guard_clearance: out.guard_clearance,
                     velocity_offset: out.velocity_offset,
                 }
             }
@@ -219,6 +223,7 @@ impl Control {
                     spindle_on: true,
                     estimate: None,
                     guard: None,
+                    guard_clearance: None,
                     velocity_offset: None,
                 }
             }

@@ -39,6 +39,9 @@ pub struct RunResult {
     pub time_beyond_boundary_s: f64,
     /// Deepest penetration beyond the boundary (mm; ≤ 0 means never beyond).
     pub max_penetration_mm: f64,
+    /// Time the guard had the spindle stopped (s; guarded runs only): what its safety costs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spindle_stopped_s: Option<f64>,
     /// Largest loop-closure error over the run (mm).
     pub max_loop_error_mm: f64,
     /// Largest distance between the simulated burr and the closed-form FK of the simulated
@@ -258,6 +261,8 @@ pub struct ControlState {
     pub estimate: Option<controller::fixture::Estimate>,
     /// The guard's state, when guarded.
     pub guard: Option<controller::guard::GuardState>,
+    /// The guard's clearances in its views (m; tracker, IMU, law's; NaN where missing).
+    pub guard_clearance: Option<[f64; 3]>,
     /// The IMU sample the law received at the tick (`imu_fusion`).
     pub imu: Option<controller::estimator::ImuSample>,
     /// The slider velocity offsets (m/s) the law sent with its command, if any.
@@ -319,6 +324,8 @@ pub struct Metrics {
     /// The handle's and the burr's world positions at every measured step, and the step
     /// (handheld runs), for the tremor band's attenuation.
     trajectories: Option<Trajectories>,
+    /// Time with the spindle stopped (s), once a guard has reported (guarded runs).
+    stopped_s: Option<f64>,
 }
 
 /// The handle's and the burr's world positions, and the step (s).
@@ -360,6 +367,7 @@ impl Metrics {
             path_expected,
             tracked: None,
             trajectories: None,
+            stopped_s: None,
             teleop: torque_limit_nm.map(|limit| TeleopTally {
                 m: TeleopMetrics {
                     torque_limit_nm: [limit; 3],
@@ -428,6 +436,7 @@ impl Metrics {
             safety_crossings: self.safety.crossings(),
             time_beyond_boundary_s: self.safety.time_beyond_s(),
             max_penetration_mm: self.safety.max_penetration_m() * 1e3,
+            spindle_stopped_s: self.stopped_s,
             max_loop_error_mm: self.max_loop * 1e3,
             max_fk_error_mm: self.max_fk * 1e3,
             saturated_fraction: self.saturated as f64 / ticks,
@@ -456,6 +465,9 @@ impl Observer for Metrics {
             self.n_force += 1;
         }
         self.safety.update(f.penetration, f.dt);
+        if f.control.guard.is_some() || self.stopped_s.is_some() {
+            *self.stopped_s.get_or_insert(0.0) += if f.spindle_on { 0.0 } else { f.dt };
+        }
         if let Some((h, b, _)) = &mut self.trajectories {
             h.push(f.base.translation.vector);
             b.push(f.burr.coords);

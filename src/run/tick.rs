@@ -380,6 +380,7 @@ fn run(
             control_state = ControlState {
                 estimate: cmd.estimate,
                 guard: cmd.guard,
+                guard_clearance: cmd.guard_clearance,
                 imu,
                 velocity_offset: cmd.velocity_offset,
             };

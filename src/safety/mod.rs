@@ -42,6 +42,15 @@ pub struct GuardSection {
     /// starts or ends) or on the tracker's view between frames, and a hand still pushing on the
     /// held burr has time to show in both. A prior 0–0.3 s.
     pub restart_dwell_s: f64,
+    /// The guard's two views may disagree by this many sd of the tracker view's prediction
+    /// (its filter's covariance carried to the tick: 0.2–1.0 mm along the normal from a
+    /// frame's arrival to the next, translation and rotation at the burr, with the defaults)
+    /// before it takes the excess off the clearance it vouches for. Default 1: a prior 0–3.
+    /// Measured on the IMU-fault pilot (100 seeds, 4 s runs): 0 (every disagreement off) stopped
+    /// the spindle 1.5–2.3 s of the 4 s; 2 stopped it 0.8–1.2 s but let `locked` cross on 2
+    /// seeds of 100 (the 50 ms after a bias jump ends, before the fusion notices); 1 in between
+    /// (README, "Beyond the paper's controller").
+    pub disagreement_sigmas: f64,
 }
 
 impl Default for GuardSection {
@@ -55,6 +64,7 @@ impl Default for GuardSection {
             following_time_s: 0.02,
             imu: true,
             restart_dwell_s: 0.1,
+            disagreement_sigmas: 1.0,
         }
     }
 }
@@ -121,6 +131,14 @@ pub const GUARD_KEYS: &[Key] = &[
         closed(5.0),
         "a prior 0–0.3 s (two 20 Hz frames); beyond 5 s the burr no longer cuts",
     ),
+    Key::number(
+        "guard.disagreement_sigmas",
+        "",
+        "1",
+        closed(0.0),
+        closed(10.0),
+        "a prior 0–3 sd of the tracker view's prediction; 0 takes every disagreement of the views off the clearance",
+    ),
 ];
 
 impl GuardSection {
@@ -134,6 +152,7 @@ impl GuardSection {
             self.following_error_mm,
             self.following_time_s,
             self.restart_dwell_s,
+            self.disagreement_sigmas,
         ];
         for (k, x) in GUARD_KEYS[2..].iter().zip(v) {
             p.num(k, x);

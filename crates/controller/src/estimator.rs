@@ -117,6 +117,14 @@ impl Cv {
     fn at(&self, t: f64, horizon: f64) -> f64 {
         self.x + self.v * (t - self.t).clamp(0.0, horizon)
     }
+
+    /// The variance of [`Cv::at`]'s prediction to `t` under the white-acceleration density
+    /// `q`: the state's covariance carried over the extrapolation, and the process noise in it.
+    fn var_at(&self, t: f64, horizon: f64, q: f64) -> f64 {
+        let dt = (t - self.t).clamp(0.0, horizon);
+        let p = &self.p;
+        p[(0, 0)] + 2.0 * dt * p[(0, 1)] + dt * dt * p[(1, 1)] + q * dt.powi(3) / 3.0
+    }
 }
 
 /// A constant-velocity Kalman filter of one marker's pose: translation per axis, rotation as a
@@ -170,6 +178,16 @@ impl PoseKf {
         Some(Isometry3::from_parts(
             Translation3::from(tr),
             r_ref * UnitQuaternion::from_scaled_axis(phi),
+        ))
+    }
+
+    /// Per-axis sd of [`PoseKf::at`]'s translation (m) and rotation vector (rad) at `t`.
+    pub fn sd_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let (trans, rot, _) = self.state.as_ref()?;
+        let (p, h) = (&self.params, self.params.max_horizon_s);
+        Some((
+            Vector3::from_fn(|i, _| trans[i].var_at(t, h, p.accel_psd).max(0.0).sqrt()),
+            Vector3::from_fn(|i, _| rot[i].var_at(t, h, p.angular_accel_psd).max(0.0).sqrt()),
         ))
     }
 

@@ -106,6 +106,10 @@ pub struct Outputs {
     pub spindle_on: bool,
     /// The safety guard's state, when a guard wraps the law.
     pub guard: Option<crate::guard::GuardState>,
+    /// The guard's clearances (m) of the burr's lowest point above the boundary, where its
+    /// encoders put it, in the guard's views: the tracker alone, the IMU fused with it, the
+    /// law's estimate (NaN where a view is missing), when a guard wraps the law.
+    pub guard_clearance: Option<[f64; 3]>,
     /// Slider velocities (m/s) the drives add to their position loops' output, if the law
     /// sends them.
     pub velocity_offset: Option<Vector3<f64>>,
@@ -191,6 +195,24 @@ impl Estimator {
                     }
                 }
             }
+        }
+    }
+
+    /// The constant-velocity filter's per-axis sd of the base's translation (m) and rotation
+    /// vector (rad) predicted to `t` (`predictive_fixture`'s estimator only).
+    pub fn base_sd_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        match self {
+            Estimator::Predictive { base, .. } => base.sd_at(t),
+            Estimator::ImuFusion { .. } => None,
+        }
+    }
+
+    /// How many tracker samples the IMU fusion could not explain so far (each reset its bias
+    /// covariance: a bias jump; `imu_fusion`'s estimator only).
+    pub fn imu_resets(&self) -> Option<usize> {
+        match self {
+            Estimator::ImuFusion { base, .. } => Some(base.resets),
+            Estimator::Predictive { .. } => None,
         }
     }
 
@@ -355,6 +377,7 @@ impl Controller for Locked {
             estimate: None,
             spindle_on: true,
             guard: None,
+            guard_clearance: None,
             velocity_offset: None,
         }
     }
@@ -689,6 +712,7 @@ impl Controller for VirtualFixture {
             estimate: self.estimate,
             spindle_on: true,
             guard: None,
+            guard_clearance: None,
             // Only while the command follows its target (not while rate-limited towards it).
             velocity_offset: self
                 .velocity_offset

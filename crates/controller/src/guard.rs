@@ -3,7 +3,8 @@
 //!
 //! * **Near the boundary**: when the burr's lowest point, predicted from the poses (the
 //!   guard's own estimators — the tracker's samples alone, and the handle's IMU fused with
-//!   them when it has one — and the law's estimate if it has one: the lowest clearance) and
+//!   them when it has one — and the law's estimate if it has one: the lowest clearance, less
+//!   the disagreement of the guard's two views, [`vouched`]) and
 //!   the command, comes within `margin_m` of the boundary plane, the command is lifted along
 //!   the boundary's normal back to the margin: the advance into the boundary stops, the
 //!   motion along it goes on. When the burr itself
@@ -84,6 +85,9 @@ pub struct GuardParams {
     pub max_slider_speed_m_s: f64,
     /// A burr too deep is let cut again only after every view has had it clear this long (s).
     pub restart_dwell_s: f64,
+    /// The tracker view's and the IMU view's clearances may differ by this many sd of the
+    /// tracker view's prediction before the guard takes the excess off the clearance.
+    pub disagreement_sigmas: f64,
 }
 
 /// A law with a guard around it.
@@ -112,6 +116,8 @@ pub struct Guarded {
     too_deep: bool,
     /// Since when a burr too deep has been clear (three quarters of the margin).
     clear_since: Option<f64>,
+    /// The IMU view's resets so far ([`Estimator::imu_resets`]).
+    imu_resets: usize,
 }
 
 impl Guarded {
@@ -144,6 +150,7 @@ impl Guarded {
             drive_fault: false,
             too_deep: false,
             clear_since: None,
+            imu_resets: 0,
         }
     }
 
@@ -198,6 +205,21 @@ impl Guarded {
         (lowest - p.boundary_point).dot(&p.boundary_normal)
     }
 
+    /// How far apart the tracker view's and the IMU view's clearances of the burr centre
+    /// `burr_base` may be at `t` without one of them being wrong (m): `disagreement_sigmas` sd
+    /// of the tracker view's prediction (its constant-velocity filter's covariance carried to
+    /// `t`) along the boundary's normal, of its translation and, at the burr, of its rotation.
+    /// The IMU view's own error is far smaller while it is right.
+    fn tolerance(&self, t: f64, e: &Estimate, burr_base: &Point3<f64>) -> f64 {
+        let Some((sp, sr)) = self.tracker_view.base_sd_at(t) else {
+            return 0.0;
+        };
+        let n = e.bone.rotation * self.params.boundary_normal;
+        let along = n.component_mul(&sp).norm();
+        let turn = burr_base.coords.norm() * sr.amax();
+        self.params.disagreement_sigmas * along.hypot(turn)
+    }
+
     /// The slider positions that put the burr centre `burr_base`, of clearance `c` in the
     /// poses `e`, back at the margin along the boundary's normal.
     fn lifted(&self, e: &Estimate, burr_base: &Point3<f64>, c: f64) -> Option<Vector3<f64>> {
@@ -207,6 +229,30 @@ impl Guarded {
         let lifted_base = e.base.inverse() * (e.bone * lifted_bone);
         self.tool.ik(&lifted_base.coords).ok()
     }
+}
+
+/// The clearance the guard can vouch for, from its views' clearances `c` (its tracker view, its
+/// IMU view, the law's; NaN where a view is missing): the lowest, less the part of its own two
+/// views' disagreement beyond `tolerance` ([`Guarded::tolerance`]). The tracker's and the
+/// IMU's errors are independent: while they agree the lowest is right to within the smaller
+/// error, but when they part by more than the tracker's extrapolation explains, one of them is
+/// wrong by about the excess and the guard cannot tell which (an IMU bias jump misleads the
+/// IMU's view by a millimetre within a frame while the tracker's extrapolation can be half of
+/// that off), so it assumes the lowest is wrong by that much too. Measured: at `imu_fusion`'s
+/// crossing on IMU-fault seed 63 the IMU's view was 1.0–1.4 mm high and the tracker's 0.65 mm
+/// high when the burr crossed.
+fn vouched(c: &[f64; 3], tolerance: f64) -> Option<f64> {
+    let lowest = c
+        .iter()
+        .copied()
+        .filter(|x| !x.is_nan())
+        .min_by(f64::total_cmp)?;
+    let excess = ((c[0] - c[1]).abs() - tolerance).max(0.0);
+    Some(if excess.is_nan() {
+        lowest
+    } else {
+        lowest - excess
+    })
 }
 
 impl Controller for Guarded {
@@ -255,14 +301,30 @@ impl Controller for Guarded {
             // the spindle restarts against a hand pushing on a held burr), so the command's
             // clearance alone says nothing of the burr's.
             let burr_at = |q: &Vector3<f64>| self.tool.burr(q).ok().map(Point3::from);
-            let measured = burr_at(&inputs.encoders).and_then(|b| {
-                views
-                    .iter()
-                    .flatten()
-                    .map(|e| self.clearance(e, &b))
-                    .min_by(|a, b| a.total_cmp(b))
-            });
+            let per_view = burr_at(&inputs.encoders)
+                .map(|b| views.map(|v| v.map_or(f64::NAN, |e| self.clearance(&e, &b))));
+            out.guard_clearance = per_view;
+            let tolerance = match (&views[0], burr_at(&inputs.encoders)) {
+                (Some(e), Some(b)) => self.tolerance(inputs.t, e, &b),
+                _ => 0.0,
+            };
+            let measured = per_view.as_ref().and_then(|c| vouched(c, tolerance));
             let margin = self.params.margin_m;
+            // The IMU view caught wrong (a tracker sample its fusion could not explain: a bias
+            // jump) is wrong for a frame more while it relearns the bias, and the tracker's view
+            // cannot see a hand moving between frames: neither vouches for the burr, so the
+            // spindle stops until both have had it clear for the dwell. (`predictive_fixture`
+            // IMU-fault seed 41: the bias jump ends, the IMU view resets 66 ms later and is
+            // still 2.8 mm high 50 ms after that, while the tracker's lags a hand moving down at
+            // 17 mm/s by 1.5 mm: the burr crossed with both views clear.)
+            let resets = self.imu_view.as_ref().and_then(|e| e.imu_resets());
+            if let Some(n) = resets {
+                if n > self.imu_resets {
+                    self.imu_resets = n;
+                    self.too_deep = true;
+                    self.clear_since = None;
+                }
+            }
             if let Some(c) = measured {
                 if c < 0.5 * margin {
                     self.too_deep = true;
@@ -278,15 +340,16 @@ impl Controller for Guarded {
                     self.clear_since = None;
                 }
             }
+            // The command's burr, lifted in the view with the lowest clearance by what the
+            // guard can vouch for; a lift beyond the stroke holds the last command (no deeper).
             let lowest = burr_at(&out.q_cmd).and_then(|b| {
-                views
-                    .iter()
-                    .flatten()
-                    .filter_map(|e| {
-                        let c = self.clearance(e, &b);
-                        Some((c, self.lifted(e, &b, c)?))
-                    })
-                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                let c = views.map(|v| v.map_or(f64::NAN, |e| self.clearance(&e, &b)));
+                let low = (0..3)
+                    .filter(|&i| !c[i].is_nan())
+                    .min_by(|&i, &j| c[i].total_cmp(&c[j]))?;
+                let v = vouched(&c, tolerance)?;
+                let lift = views[low].and_then(|e| self.lifted(&e, &b, v));
+                Some((v, lift.unwrap_or(previous)))
             });
             match lowest {
                 Some((c, q_lift)) if c < margin => {
@@ -356,6 +419,7 @@ mod tests {
                 following_time_s: 0.02,
                 max_slider_speed_m_s: 0.0237,
                 restart_dwell_s: 0.1,
+                disagreement_sigmas: 2.0,
             },
         )
     }
@@ -526,5 +590,26 @@ mod tests {
         assert!(out[stop..]
             .iter()
             .all(|o| o.q_cmd == out[stop].q_cmd && !o.spindle_on));
+    }
+
+    #[test]
+    fn views_that_disagree_lower_the_clearance_the_guard_vouches_for() {
+        let nan = f64::NAN;
+        // Agreeing views: the lowest.
+        assert_eq!(vouched(&[1.0e-3, 1.0e-3, 1.2e-3], 0.0), Some(1.0e-3));
+        // The tracker's and the IMU's views a millimetre apart: one of them is a millimetre
+        // wrong, so the lowest may be too ...
+        let v = vouched(&[1.0e-3, 2.0e-3, 2.0e-3], 0.0).unwrap();
+        assert!((v - 0.0).abs() < 1e-12, "{v}");
+        let v = vouched(&[2.0e-3, 0.5e-3, nan], 0.0).unwrap();
+        assert!((v - -1.0e-3).abs() < 1e-12, "{v}");
+        // ... less what the tracker's extrapolation explains.
+        let v = vouched(&[1.0e-3, 2.0e-3, 2.0e-3], 0.4e-3).unwrap();
+        assert!((v - 0.4e-3).abs() < 1e-12, "{v}");
+        assert_eq!(vouched(&[1.0e-3, 1.3e-3, nan], 0.4e-3), Some(1.0e-3));
+        // The law's view is not independent of the guard's (it is one of their filters):
+        // it only lowers the lowest.
+        assert_eq!(vouched(&[1.0e-3, nan, 0.4e-3], 0.0), Some(0.4e-3));
+        assert_eq!(vouched(&[nan, nan, nan], 0.0), None);
     }
 }
