@@ -187,13 +187,15 @@ impl Hand {
     ) -> HandAction {
         let Some(Grip::Base {
             task_world,
+            mass_kg,
+            gravity,
             p_home_base,
-            ..
-        }) = &self.grip
+        }) = self.grip
         else {
             unreachable!("push_base on a handheld grip")
         };
-        let held = task_world.inverse() * (robot.base_pose() * p_home_base);
+        let p_n = robot.base_pose() * p_home_base;
+        let held = task_world.inverse() * p_n;
         let (target_task, target_vel_task, switched) = self.intended(t, dt, seen, stopped, &held);
         let target_acc_task = if switched {
             // The hold starts or ends: no impulse of the intended motion's step.
@@ -202,15 +204,6 @@ impl Hand {
             (target_vel_task - self.prev_velocity) / dt
         };
         self.prev_velocity = target_vel_task;
-        let Some(Grip::Base {
-            task_world,
-            mass_kg,
-            gravity,
-            p_home_base,
-        }) = &self.grip
-        else {
-            unreachable!("push_base on a handheld grip")
-        };
         // The operator moves the handle along its intended trajectory (voluntary + drift +
         // correction + tremor; SPEC §6's tremor figure is for a held tool): the hand's force
         // carries the handle's inertia along it (M a, the human's internal model of the tool),
@@ -220,14 +213,12 @@ impl Hand {
         let target = task_world * Point3::from(target_task);
         let target_vel = task_world.rotation * target_vel_task;
         let target_acc = task_world.rotation * target_acc_task;
-        let base = robot.base_pose();
-        let p_n = base * p_home_base;
         let v_n = robot.base_velocity();
         adapt(&mut self.load_comp, &self.impedance, felt, dt);
         let f_hand = self
             .impedance
             .force(&target.coords, &target_vel, &p_n.coords, &v_n)
-            + target_acc * *mass_kg
+            + target_acc * mass_kg
             + self.load_comp
             + gravity;
         robot.set_base_force(&f_hand);
@@ -267,15 +258,15 @@ impl Hand {
         };
         // Holding, it neither moves on nor corrects what it sees; its tremor goes on.
         let p = op.step(t, dt, if holding { None } else { seen });
-        let (tremor, tremor_vel) = op.tremor_at(t);
         if holding {
             let starts = pause.hold.is_none();
             let h = *pause.hold.get_or_insert(held.coords);
+            let (tremor, tremor_vel) = op.tremor_at(t);
             return (h + tremor, tremor_vel, starts);
         }
         let ends = match pause.hold.take() {
             Some(h) => {
-                pause.offset = h + tremor - p;
+                pause.offset = h + op.tremor() - p;
                 true
             }
             None => false,

@@ -205,6 +205,12 @@ impl Guarded {
         (lowest - p.boundary_point).dot(&p.boundary_normal)
     }
 
+    /// The clearance of the burr centre `burr_base` in each of `views` (NaN where a view is
+    /// missing).
+    fn clearances(&self, views: &[Option<Estimate>; 3], burr_base: &Point3<f64>) -> [f64; 3] {
+        views.map(|v| v.map_or(f64::NAN, |e| self.clearance(&e, burr_base)))
+    }
+
     /// How far apart the tracker view's and the IMU view's clearances of the burr centre
     /// `burr_base` may be at `t` without one of them being wrong (m): `disagreement_sigmas` sd
     /// of the tracker view's prediction (its constant-velocity filter's covariance carried to
@@ -301,11 +307,11 @@ impl Controller for Guarded {
             // the spindle restarts against a hand pushing on a held burr), so the command's
             // clearance alone says nothing of the burr's.
             let burr_at = |q: &Vector3<f64>| self.tool.burr(q).ok().map(Point3::from);
-            let per_view = burr_at(&inputs.encoders)
-                .map(|b| views.map(|v| v.map_or(f64::NAN, |e| self.clearance(&e, &b))));
+            let burr = burr_at(&inputs.encoders);
+            let per_view = burr.as_ref().map(|b| self.clearances(&views, b));
             out.guard_clearance = per_view;
-            let tolerance = match (&views[0], burr_at(&inputs.encoders)) {
-                (Some(e), Some(b)) => self.tolerance(inputs.t, e, &b),
+            let tolerance = match (&views[0], &burr) {
+                (Some(e), Some(b)) => self.tolerance(inputs.t, e, b),
                 _ => 0.0,
             };
             let measured = per_view.as_ref().and_then(|c| vouched(c, tolerance));
@@ -343,7 +349,7 @@ impl Controller for Guarded {
             // The command's burr, lifted in the view with the lowest clearance by what the
             // guard can vouch for; a lift beyond the stroke holds the last command (no deeper).
             let lowest = burr_at(&out.q_cmd).and_then(|b| {
-                let c = views.map(|v| v.map_or(f64::NAN, |e| self.clearance(&e, &b)));
+                let c = self.clearances(&views, &b);
                 let low = (0..3)
                     .filter(|&i| !c[i].is_nan())
                     .min_by(|&i, &j| c[i].total_cmp(&c[j]))?;
