@@ -284,8 +284,21 @@ fn the_tracker_s_bias_moves_the_record_by_its_gradient_between_markers() {
 
 #[test]
 fn compliance_deflects_the_burr_under_the_cutting_force() {
-    // 1–2 N of cut against 2 N/mm: 0.5–1 mm of deflection.
-    raises_the_true_error(|s| s.unit.tool_stiffness_n_per_mm = 2.0, 0.1);
+    // 1.6 N of feed force against 2 N/mm: 0.8 mm of deflection along the path (which the
+    // metric does not see, but where the path climbs or the burr is fed down some of it is
+    // depth) and, from the walking friction's 0.5 N across it, 0.2 mm to the side: the groove
+    // moves by a tenth of a millimetre or so, towards the hand's own error or away from it.
+    let base = run1(&ideal(4.0), 1);
+    let mut s = ideal(4.0);
+    s.scenario.unit.tool_stiffness_n_per_mm = 2.0;
+    let r = run1(&s, 1);
+    let moved = (r.errors.combined_mm - base.errors.combined_mm).abs();
+    assert!(
+        moved > 0.05,
+        "combined {} vs {} mm",
+        r.errors.combined_mm,
+        base.errors.combined_mm
+    );
 }
 
 #[test]

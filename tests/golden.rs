@@ -104,10 +104,16 @@ fn the_ideal_world_keeps_every_earlier_metric() {
         let name = s.file_stem().unwrap().to_string_lossy().into_owned();
         let ideal = dir.join(format!("{name}.toml"));
         let now: serde_json::Value = serde_json::from_str(&metrics_json(&ideal)).unwrap();
-        let want: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap(),
-        )
-        .unwrap();
+        let golden = dir.join(format!("{name}.json"));
+        if std::env::var_os("SURGBENCH_BLESS").is_some() {
+            // A model change (in its own commit) rewrites the ideal world's metrics too.
+            let text = serde_json::to_string_pretty(&strip(now)).unwrap() + "\n";
+            std::fs::write(&golden, text).unwrap();
+            checked += 1;
+            continue;
+        }
+        let want: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&golden).unwrap()).unwrap();
         assert_eq!(strip(now), want, "{name}: the ideal world changed a metric");
         checked += 1;
     }

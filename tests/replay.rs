@@ -50,10 +50,11 @@ fn a_replayed_offset_shows_unassisted_and_is_removed_assisted() {
     let u = surgbench::run::run_once(&surgbench::run::Model::compile(&locked).unwrap(), 1).unwrap();
     let a =
         surgbench::run::run_once(&surgbench::run::Model::compile(&fixture).unwrap(), 1).unwrap();
-    // Unassisted, the burr follows the hand: 0.5 mm off to the side, give or take what the
-    // cutting force pushes the handle.
+    // Unassisted, the burr follows the hand: 0.5 mm off to the side, plus what the walking
+    // friction (0.3 × the 1.6 N feed force, across the path) pushes the handle aside against
+    // the groove's walls.
     assert!(
-        (u.errors.horizontal_mm - 0.5).abs() < 0.15,
+        u.errors.horizontal_mm > 0.45 && u.errors.horizontal_mm < 0.8,
         "unassisted horizontal {} mm",
         u.errors.horizontal_mm
     );
@@ -94,14 +95,15 @@ fn a_hand_that_leaves_the_path_span_flags_its_errors() {
     // A folder of its own: the other tests of this file remove theirs.
     let d = std::env::temp_dir().join(format!("surgbench-replay-short-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
-    // 1 s along the path, then back to 3 mm before Q₁ and held there.
+    // 0.5 s along the path, then back to 3 mm before Q₁ and held there. (The burr trails the
+    // hand by the cutting force over the grip: about 1.6 N over 1000 N/m in fresh bone.)
     let mut csv = String::from("t_s,x_mm,y_mm,z_mm\n");
     for k in 0..=40 {
         let t = k as f64 * 0.1;
-        let x = if t <= 1.0 {
+        let x = if t <= 0.5 {
             2.0 * t
         } else {
-            (2.0 - 5.0 * (t - 1.0)).max(-3.0)
+            (1.0 - 5.0 * (t - 0.5)).max(-3.0)
         };
         csv += &format!("{t},{x},0,0\n");
     }

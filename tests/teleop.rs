@@ -189,10 +189,12 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
     assert!(worst <= limit, "{worst} > {limit}");
 }
 
-/// A haptic loop far beyond the stability margin (K = 20 000 N/m, no damping: the loop's lags
+/// A haptic loop far beyond the stability margin (K = 80 000 N/m, no damping: the loop's lags
 /// of a few ms eat the hand's damping many times over) limit-cycles against the torque limits
 /// until the arm comes apart in the solver: every run must stop there and say so, in its
-/// metrics and in the table. (The shipped scenarios never trip it: see the runs above.)
+/// metrics and in the table. (The shipped scenarios never trip it: see the runs above.) At
+/// 20 000 N/m the loop saturates all the time but, since the cutting force no longer bursts
+/// (issue 13), nothing kicks the arm hard enough to come apart within the 6 s.
 #[test]
 fn an_unstable_haptic_loop_is_detected_and_reported() {
     // The ideal world: a unit as built or a trial's operator may set the loop off already in
@@ -202,7 +204,7 @@ fn an_unstable_haptic_loop_is_detected_and_reported() {
     s.scenario.duration_s = 6.0;
     s.scenario.repeats = 3;
     let t = s.scenario.teleop.as_mut().unwrap();
-    t.fixture_stiffness_n_m = 20_000.0;
+    t.fixture_stiffness_n_m = 80_000.0;
     t.fixture_damping_n_s_m = 0.0;
     let r = run(&s);
     for x in &r.runs {
@@ -322,65 +324,38 @@ fn the_run_table_compares_teleoperation_with_handheld_grinding() {
     assert!(!master.contains("paper_assisted"));
 }
 
-/// RMS (m) of the 6–12 Hz band of `x` sampled at `rate_hz` (discrete Fourier transform of the
-/// mean-removed trace, bins inside the band, Parseval).
-fn band_rms(x: &[f64], rate_hz: f64, band: [f64; 2]) -> f64 {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let df = rate_hz / n as f64;
-    let (k0, k1) = (
-        (band[0] / df).ceil() as usize,
-        (band[1] / df).floor() as usize,
-    );
-    let mut power = 0.0;
-    for k in k0..=k1 {
-        let w = std::f64::consts::TAU * k as f64 / n as f64;
-        let (mut re, mut im) = (0.0, 0.0);
-        for (i, v) in x.iter().enumerate() {
-            re += (v - mean) * (w * i as f64).cos();
-            im -= (v - mean) * (w * i as f64).sin();
-        }
-        // One-sided: 2 |X_k|² / n².
-        power += 2.0 * (re * re + im * im) / (n * n) as f64;
-    }
-    power.sqrt()
-}
-
 /// The optional tremor filter takes the tremor band out of the slave's motion (here a 3 Hz
 /// cutoff: the second-order Butterworth passes 0.14 at 8 Hz).
 #[test]
 fn the_tremor_filter_removes_the_tremor_band_at_the_slave() {
-    let lateral_band_rms = |cutoff_hz: f64| {
+    let lateral_band_power = |cutoff_hz: f64| {
         let mut s = load("teleop_haptic.toml");
         s.scenario.duration_s = 4.0;
         s.scenario.teleop.as_mut().unwrap().tremor_filter_hz = cutoff_hz;
-        let mut y = Vec::new();
-        let mut z = Vec::new();
+        let mut yz = Vec::new();
         run::run_observed(
             &run::Model::compile(&s).unwrap(),
             1,
             &run::RunOptions::default(),
             &mut |f: &run::Frame<'_>| {
-                y.push(f.burr_task.y);
-                z.push(f.burr_task.z);
+                yz.push(nalgebra::Vector3::new(0.0, f.burr_task.y, f.burr_task.z));
             },
         )
         .unwrap();
-        let band = [6.0, 12.0];
-        band_rms(&y, 1000.0, band).hypot(band_rms(&z, 1000.0, band))
+        // The product's Welch estimate (segments detrended and Hann-windowed): a plain DFT of
+        // the whole trace leaks the slow drift of the burr's depth into the band.
+        surgbench::spectrum::band_power(&yz, 1e-3, surgbench::spectrum::TREMOR_BAND_HZ).unwrap()
     };
-    let off = lateral_band_rms(0.0);
-    let on = lateral_band_rms(3.0);
-    eprintln!(
-        "6–12 Hz burr motion across the path: {:.2} µm unfiltered, {:.2} µm with the 3 Hz filter",
-        off * 1e6,
-        on * 1e6
-    );
+    let off = lateral_band_power(0.0);
+    let on = lateral_band_power(3.0);
+    let ratio_db = 10.0 * (off / on).log10();
+    eprintln!("6–12 Hz burr motion across the path: {ratio_db:.1} dB less with the 3 Hz filter");
     assert!(
-        off > 1e-6,
+        off > 0.0,
         "the operator's tremor reaches the slave unfiltered"
     );
-    assert!(on < 0.5 * off);
+    // At least the 6 dB of halving its amplitude.
+    assert!(ratio_db > 6.0, "{ratio_db} dB");
 }
 
 /// The hand's force acts at P, on the wrist's three axes: once the step of force has passed

@@ -1,5 +1,6 @@
 //! The bone block: its configuration and errors, the voxels (parry `Voxels` + a dense bitset), cutting by the burr, the groove and the safety boundary's depth.
 
+use super::cutting::Material;
 use super::error::{invalid, BoneError};
 use super::voxelize;
 use nalgebra::Vector3;
@@ -138,14 +139,6 @@ pub struct Cut {
 }
 
 impl Cut {
-    /// Unit vector from `burr_centre_bone` to the removed material's centroid (the `n̂` of
-    /// [`CuttingForce::step`]); `None` when nothing was removed or the centroid is the centre.
-    pub fn direction_from(&self, burr_centre_bone: &Vector3<f64>) -> Option<Vector3<f64>> {
-        let d = self.centroid_bone? - burr_centre_bone;
-        let n = d.norm();
-        (n > 0.0).then(|| d / n)
-    }
-
     /// Replays this cut's removals on another copy of the voxels, e.g. the shape of the rapier
     /// collider: `collider.shape_mut().as_voxels_mut()`. (`shape_mut` clones the whole shape if
     /// any other `SharedShape` handle to it is alive, so build the collider from
@@ -558,6 +551,56 @@ impl Bone {
         (n as f64 * self.h.powi(3), (n > 0).then(|| sum / n as f64))
     }
 
+    /// The engaged cross-section of a burr of `radius_m` at `c` moving along the unit vector
+    /// `dir` (m², bone frame): the projection on the plane normal to `dir` of the material
+    /// touching the burr's front, and the unit vector from `c` to that material's weighted
+    /// centroid (`None` when nothing touches).
+    ///
+    /// Measured on the shell of filled voxels within two voxels of the burr's surface, each
+    /// weighted by
+    /// * a hat `1 − |ρ − r − h| / h` of its centre's distance `ρ` from `c` (zero on the burr's
+    ///   surface, where [`Bone::cut`] removes it, and two voxels out): the shell's material
+    ///   enters and leaves the estimate continuously as the burr moves, and a hat one voxel
+    ///   wide sums over the lattice almost without the ripple of the voxel passage (its
+    ///   spectrum vanishes at the lattice's frequency);
+    /// * `max(0, cos θ)` of its angle to `dir` (the front hemisphere, projected);
+    /// * `(r/ρ)²`, which maps the shell back onto the burr's surface.
+    ///
+    /// `A = h³ Σ w / h` (the hat integrates to `h` along `ρ`).
+    pub fn engaged(
+        &self,
+        c: &Vector3<f64>,
+        radius_m: f64,
+        dir: &Vector3<f64>,
+    ) -> (f64, Option<Vector3<f64>>) {
+        let h = self.h;
+        let r = radius_m;
+        let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
+        self.sphere_hits(c, r + 2.0 * h, |ix, iy, w, mut hit| {
+            let (dx, dy) = (self.centres[0][ix] - c.x, self.centres[1][iy] - c.y);
+            while hit != 0 {
+                let l = w * 64 + hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                let d = Vector3::new(dx, dy, self.centres[2][l] - c.z);
+                let rho = d.norm();
+                let cos = d.dot(dir) / rho;
+                if !(rho > r && cos > 0.0) {
+                    continue;
+                }
+                let hat = (1.0 - (rho - r - h).abs() / h).max(0.0);
+                let wt = hat * cos * (r / rho).powi(2);
+                sum_w += wt;
+                sum += d * wt;
+            }
+        });
+        let area = sum_w * h * h;
+        let n = (sum_w > 0.0).then(|| sum / sum_w).and_then(|m| {
+            let len = m.norm();
+            (len > 0.0).then(|| m / len)
+        });
+        (area, n)
+    }
+
     /// Cross-section of the groove at `x_m`: for every column `(x, y)` of the voxel slab
     /// containing `x_m` in which something was removed, `(y of the column centre, z of the
     /// bottom face of the deepest removed voxel)`, ordered by `y`. That `z` is the floor of the
@@ -622,5 +665,16 @@ impl Bone {
     /// The bone's extent in x and y, `[x0, x1, y0, y1]` (m, bone frame).
     pub fn footprint(&self) -> [f64; 4] {
         self.footprint
+    }
+}
+
+impl Material for Bone {
+    fn engaged(
+        &self,
+        c: &Vector3<f64>,
+        radius_m: f64,
+        dir: &Vector3<f64>,
+    ) -> (f64, Option<Vector3<f64>>) {
+        Bone::engaged(self, c, radius_m, dir)
     }
 }

@@ -5,10 +5,24 @@ use super::error::{invalid, BoneError};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// Feed speed below which the feed force stops growing as `1/|v|`, m/s (0.5 mm/s, a quarter
-/// of the nominal 2 mm/s feed): `F = u·MRR / max(|v|, v_min)`. Without it a burr that stops
-/// inside material (MRR still decaying through the filter) would see an unbounded force.
+/// Feed speed below which the feed force fades linearly to zero, m/s (0.5 mm/s, a quarter of
+/// the nominal 2 mm/s feed): `F = u·A·min(|v| / v_min, 1)`. From SPEC §6's balance
+/// `F·|v| = u·MRR` with `MRR = A·|v|`, regularised as `F = u·MRR / max(|v|, v_min)`: a burr
+/// standing still in material removes nothing and is pushed by nothing.
 pub const MIN_FEED_SPEED_M_PER_S: f64 = 0.5e-3;
+
+/// What the force model needs of the material being cut ([`super::Bone`] is one).
+pub trait Material {
+    /// The engaged cross-section (m²) of a burr of `radius_m` at `c` moving along the unit
+    /// vector `dir`, and the unit vector from `c` towards the engaged material
+    /// ([`super::Bone::engaged`]).
+    fn engaged(
+        &self,
+        c: &Vector3<f64>,
+        radius_m: f64,
+        dir: &Vector3<f64>,
+    ) -> (f64, Option<Vector3<f64>>);
+}
 
 /// Parameters of the cutting-force model (SI units).
 ///
@@ -31,12 +45,11 @@ pub const MIN_FEED_SPEED_M_PER_S: f64 = 0.5e-3;
 ///   burr-on-bone "walking" coefficient was found; treat it as a calibration constant too.
 /// * `spindle_rpm` 15 000 (the paper's grinder, SPEC §2). Only its sign (rotation sense about
 ///   the spindle axis) and whether it is zero enter the model.
-/// * `filter_time_constant_s` 20 ms: voxels disappear in bursts (one 0.2 mm layer per 100 ms of
-///   travel per column at 2 mm/s, phases spread over the burr's front), so the removal rate and
-///   the burr velocity are low-pass filtered. A longer window (100 ms, one voxel passage) was
-///   tried: the force then lags the engagement enough to destabilise the hand–tool loop
-///   (10 mm excursions), so the window stays short and the clamp catches the rare spikes.
-/// * `max_force_n` 10 N: a clamp for plunges (removing a whole sphere in one step).
+/// * `filter_time_constant_s` 20 ms: the burr velocity, whose direction is the feed's, is
+///   low-pass filtered (tremor turns it at 6–12 Hz; the window is the one the earlier
+///   removal-rate model used: a 100 ms window destabilised the hand–tool loop, 10 mm
+///   excursions).
+/// * `max_force_n` 10 N: a clamp (a buried burr's `u·πr²` is 1.8 N).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CuttingModel {
@@ -47,7 +60,7 @@ pub struct CuttingModel {
     /// Spindle speed, rpm; the sign gives the rotation sense about the spindle axis
     /// (right-hand rule); 0 = spindle stopped (no walking force).
     pub spindle_rpm: f64,
-    /// Time constant of the first-order low-pass filter on the removal rate, s (0 = none).
+    /// Time constant of the first-order low-pass filter on the burr's velocity, s (0 = none).
     pub filter_time_constant_s: f64,
     /// Largest force magnitude returned, N.
     pub max_force_n: f64,
@@ -94,8 +107,8 @@ impl CuttingModel {
         Ok(())
     }
 
-    /// The analytic steady state of a straight cut at constant speed: the removal rate is
-    /// `A·|v|`, so the feed force is `u·A·|v| / |v| = u·A` (for `|v| ≥ v_min`), N.
+    /// The analytic steady state of a straight cut at constant speed with the engaged
+    /// cross-section `A`: `u·A` (for `|v| ≥ v_min`), N.
     pub fn steady_state_feed_force_n(&self, cross_section_m2: f64) -> f64 {
         self.specific_energy_j_per_m3 * cross_section_m2
     }
@@ -110,40 +123,41 @@ pub fn groove_cross_section_m2(radius_m: f64, centre_depth_m: f64) -> f64 {
     std::f64::consts::PI * r * r - r * r * (d / r).acos() + d * (r * r - d * d).max(0.0).sqrt()
 }
 
-/// The stateful force model: call [`CuttingForce::step`] once per time step with what
-/// [`super::Bone::cut`] removed.
+/// The stateful force model: call [`CuttingForce::step`] once per time step, after
+/// [`super::Bone::cut`] at the burr's pose.
 ///
-/// Model: the raw removal rate `MRR = ΔV/Δt` goes through a first-order low-pass filter
-/// (exact discretisation, `α = 1 − e^{−Δt/τ}`). The feed-resisting force has magnitude
-/// `F = u·MRR / max(|v|, v_min)` along `−v̂` (`v` = burr velocity relative to the bone; when
-/// `|v|` is essentially 0 the force points away from the removed material, `−n̂`). The walking
-/// friction is `μ·F` along `−(ω̂ × n̂)/|ω̂ × n̂|`, i.e. opposite to the burr surface's velocity at
-/// the contact, where `n̂` is the unit vector from the burr centre to the removed material's
-/// centroid (the last one seen is kept while the filter decays) and `ω̂` the spindle axis
-/// signed by the rotation sense; it is zero when the spindle is stopped or `n̂ ∥ ω̂`. The sum is
-/// clamped to `max_force_n`. The result is the force on the tool, bone frame, N.
+/// Model (SPEC §6, specific energy: `F·|v| = u·MRR`, and for a steady cut `MRR = A·|v|`, so
+/// `F = u·A`): the feed-resisting force is `u·A·min(|v| / v_min, 1)` along `−v̂`, `v` the burr's
+/// velocity relative to the bone (low-pass filtered, exact discretisation
+/// `α = 1 − e^{−Δt/τ}`) and `A` the engaged cross-section: the projection on the plane normal
+/// to `v̂` of the material touching the burr's front, from the voxels within two voxels of its
+/// surface ([`super::Bone::engaged`]). It is a function of where the burr is in the material,
+/// not of how many voxels happened to vanish in the step: the earlier estimate `A = MRR/|v|`
+/// (removed volume over speed) burst to 3–7 N whenever several voxel layers vanished together
+/// while the burr slowed, and those bursts set the loop closures' largest errors
+/// (BENCHMARKS.md). The walking
+/// friction is `μ·F` along `−(ω̂ × n̂)/|ω̂ × n̂|`, opposite to the burr surface's velocity at
+/// the contact, `n̂` the unit vector from the burr centre to the engaged material's centroid and
+/// `ω̂` the spindle axis signed by the rotation sense; zero when the spindle is stopped or
+/// `n̂ ∥ ω̂`. The sum is clamped to `max_force_n`. The result is the force on the tool, bone
+/// frame, N. A burr that does not cut (its spindle stopped) feels none of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CuttingForce {
     model: CuttingModel,
-    mrr_m3_per_s: f64,
-    /// The burr velocity, filtered like the removal rate: F = u·MRR/|v| estimates the engaged
-    /// cross-section A = MRR/|v|, which is only consistent when both come from the same window
-    /// (an instantaneous |v| against a 20 ms-filtered MRR spikes whenever the burr decelerates).
     velocity: Vector3<f64>,
-    last_n: Option<Vector3<f64>>,
+    area_m2: f64,
     feed: Vector3<f64>,
     friction: Vector3<f64>,
     total: Vector3<f64>,
 }
 
 impl CuttingForce {
-    /// A force model at rest (filtered removal rate 0).
+    /// A force model at rest.
     pub fn new(model: CuttingModel) -> Self {
         Self {
             model,
-            mrr_m3_per_s: 0.0,
             velocity: Vector3::zeros(),
-            last_n: None,
+            area_m2: 0.0,
             feed: Vector3::zeros(),
             friction: Vector3::zeros(),
             total: Vector3::zeros(),
@@ -160,57 +174,48 @@ impl CuttingForce {
         *self = Self::new(self.model);
     }
 
-    /// Advances one step of `dt_s` in which `removed_volume_m3` was removed, and returns the
-    /// force on the tool (bone frame, N). `velocity_m_per_s` is the burr's velocity relative to
-    /// the bone, `removal_direction` the vector from the burr centre towards the removed
-    /// material's centroid (any length; `None` when nothing was removed, e.g.
-    /// [`super::Cut::direction_from`]), `spindle_axis` the spindle's unit axis. A `dt_s ≤ 0`
-    /// changes nothing and returns the previous force.
+    /// Advances one step of `dt_s` and returns the force on the tool (bone frame, N) of a burr
+    /// of `radius_m` centred at `centre_bone` in `bone`, moving at `velocity_m_per_s` relative
+    /// to it; `cutting` says whether it cuts (its spindle runs and the bone was cut at this
+    /// pose), `spindle_axis` is the spindle's unit axis. A `dt_s ≤ 0` changes nothing and
+    /// returns the previous force.
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
-        removed_volume_m3: f64,
+        bone: &impl Material,
+        centre_bone: &Vector3<f64>,
+        radius_m: f64,
+        cutting: bool,
         dt_s: f64,
         velocity_m_per_s: &Vector3<f64>,
-        removal_direction: Option<&Vector3<f64>>,
         spindle_axis: &Vector3<f64>,
     ) -> Vector3<f64> {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return self.total;
         }
         let m = &self.model;
-        let raw = removed_volume_m3.max(0.0) / dt_s;
         let alpha = if m.filter_time_constant_s > 0.0 {
             1.0 - (-dt_s / m.filter_time_constant_s).exp()
         } else {
             1.0
         };
-        self.mrr_m3_per_s += alpha * (raw - self.mrr_m3_per_s);
         if velocity_m_per_s.iter().all(|v| v.is_finite()) {
             self.velocity += (velocity_m_per_s - self.velocity) * alpha;
         }
-        if let Some(d) = removal_direction {
-            let n = d.norm();
-            if n > 0.0 && n.is_finite() {
-                self.last_n = Some(d / n);
-            }
-        }
-
-        let speed = self.velocity.norm();
-        let magnitude =
-            m.specific_energy_j_per_m3 * self.mrr_m3_per_s / speed.max(MIN_FEED_SPEED_M_PER_S);
-        let feed_dir = if speed > 1e-9 {
-            -self.velocity / speed
-        } else if let Some(n) = self.last_n {
-            -n
-        } else {
-            Vector3::zeros()
-        };
-        self.feed = feed_dir * magnitude;
-
+        self.area_m2 = 0.0;
+        self.feed = Vector3::zeros();
         self.friction = Vector3::zeros();
-        let axis_norm = spindle_axis.norm();
-        if m.spindle_rpm != 0.0 && axis_norm > 0.0 {
-            if let Some(n) = self.last_n {
+        let speed = self.velocity.norm();
+        if cutting && speed > 1e-9 {
+            let dir = self.velocity / speed;
+            let (area, towards) = bone.engaged(centre_bone, radius_m, &dir);
+            self.area_m2 = area;
+            let magnitude = m.specific_energy_j_per_m3
+                * self.area_m2
+                * (speed / MIN_FEED_SPEED_M_PER_S).min(1.0);
+            self.feed = -dir * magnitude;
+            let axis_norm = spindle_axis.norm();
+            if let (true, Some(n)) = (m.spindle_rpm != 0.0 && axis_norm > 0.0, towards) {
                 let omega = spindle_axis / axis_norm * m.spindle_rpm.signum();
                 let t = omega.cross(&n);
                 let tn = t.norm();
@@ -219,7 +224,6 @@ impl CuttingForce {
                 }
             }
         }
-
         let mut total = self.feed + self.friction;
         let f = total.norm();
         if f > m.max_force_n {
@@ -229,9 +233,9 @@ impl CuttingForce {
         total
     }
 
-    /// The filtered material removal rate, m³/s.
-    pub fn filtered_mrr_m3_per_s(&self) -> f64 {
-        self.mrr_m3_per_s
+    /// The engaged cross-section of the last step, m² (0 when not cutting).
+    pub fn engaged_area_m2(&self) -> f64 {
+        self.area_m2
     }
 
     /// The feed-resisting component of the last force, before the clamp, N.

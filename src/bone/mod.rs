@@ -31,8 +31,8 @@
 //! The burr is a sensor, not a rigid contact (RAPIER_NOTES: removing only the voxels whose
 //! centres are inside the burr stalls a rigid-contact cut after one layer). [`Bone::cut`] removes
 //! every filled voxel whose centre is inside the closed burr sphere; the force on the tool is
-//! modelled by [`CuttingForce`] from the removed volume. A burr that does not spin removes
-//! nothing: the material inside it pushes it out ([`idle_contact_force`]).
+//! modelled by [`CuttingForce`] from the engaged cross-section ([`Bone::engaged`]). A burr that
+//! does not spin removes nothing: the material inside it pushes it out ([`idle_contact_force`]).
 
 mod contact;
 mod cutting;
@@ -44,7 +44,9 @@ mod voxelize;
 mod tests;
 
 pub use contact::{cap_depth_m, contact_normal, DEFAULT_CONTACT_STIFFNESS_N_PER_M};
-pub use cutting::{groove_cross_section_m2, CuttingForce, CuttingModel, MIN_FEED_SPEED_M_PER_S};
+pub use cutting::{
+    groove_cross_section_m2, CuttingForce, CuttingModel, Material, MIN_FEED_SPEED_M_PER_S,
+};
 pub use safety::SafetyMonitor;
 pub use swept::swept_volume_m3;
 mod block;

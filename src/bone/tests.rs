@@ -371,8 +371,8 @@ fn forces_along(model: CuttingModel, axis: Vector3<f64>) -> Vec<(f64, Vector3<f6
     straight()
         .iter()
         .map(|p| {
-            let c = bone.cut(p, R);
-            f.step(c.volume_m3, DT, &v, c.direction_from(p).as_ref(), &axis);
+            bone.cut(p, R);
+            f.step(&bone, p, R, true, DT, &v, &axis);
             (p.x, f.feed_force(), f.friction_force())
         })
         .collect()
@@ -405,6 +405,9 @@ fn steady_state_force_equals_u_times_area() {
         mean_fric
     );
     assert!((mean_feed.norm() / expected - 1.0).abs() < 0.15);
+    // No bursts: the engaged cross-section is where the burr is in the material, not what
+    // vanished in a step (the removed-volume estimate rippled over ±100 % here).
+    assert!(peak - low < 0.05 * mean_feed.norm(), "{low}–{peak} N");
     // Feed force opposes the motion.
     assert!(mean_feed.x < 0.0 && mean_feed.y.abs() < 1e-3 * mean_feed.norm());
     // Nominal force of a few newtons at most.
@@ -444,7 +447,7 @@ fn steady_state_force_equals_u_times_area() {
 }
 
 #[test]
-fn zero_force_in_air_and_clamp() {
+fn zero_force_in_air_at_rest_and_when_not_cutting() {
     let mut bone = default_bone();
     let mut f = CuttingForce::new(CuttingModel::default());
     let v = Vector3::new(SPEED, 0.0, 0.0);
@@ -452,39 +455,33 @@ fn zero_force_in_air_and_clamp() {
         let p = p + Vector3::new(0.0, 0.0, 3.0 * MM); // 0.5 mm above the surface
         let c = bone.cut(&p, R);
         assert_eq!(c.removed, 0);
-        let force = f.step(
-            c.volume_m3,
-            DT,
-            &v,
-            c.direction_from(&p).as_ref(),
-            &Vector3::z(),
-        );
+        let force = f.step(&bone, &p, R, true, DT, &v, &Vector3::z());
         assert_eq!(force, Vector3::zeros());
     }
-    // A plunge (a whole buried ball at once) is clamped.
+    // Buried and moving down: the whole disk is engaged, u·πr², away from the material.
     let p = Vector3::new(0.0, 0.0, -5.0 * MM);
-    let c = bone.cut(&p, R);
-    let force = f.step(
-        c.volume_m3,
-        DT,
-        &v,
-        c.direction_from(&p).as_ref(),
-        &Vector3::z(),
-    );
-    assert!((force.norm() - 10.0).abs() < 1e-9);
-    // Standing still inside material: force from the filter tail points away from it.
+    let down = Vector3::new(0.0, 0.0, -SPEED);
     let mut g = CuttingForce::new(CuttingModel::default());
-    let dir = Vector3::new(0.0, 0.0, -1.0);
-    let force = g.step(1e-12, DT, &Vector3::zeros(), Some(&dir), &Vector3::x());
-    assert!(force.z > 0.0);
-    let mut last = force.norm();
-    for _ in 0..100 {
-        let f2 = g
-            .step(0.0, DT, &Vector3::zeros(), None, &Vector3::x())
-            .norm();
-        assert!(f2 < last);
-        last = f2;
+    bone.cut(&p, R);
+    let mut force = Vector3::zeros();
+    for _ in 0..200 {
+        force = g.step(&bone, &p, R, true, DT, &down, &Vector3::z());
     }
+    let full = CuttingModel::default().steady_state_feed_force_n(PI * R * R);
+    let feed = g.feed_force();
+    assert!(
+        feed.z > 0.0 && (feed.norm() / full - 1.0).abs() < 0.1,
+        "{feed:?} against {full} N"
+    );
+    assert!(force.norm() <= CuttingModel::default().max_force_n);
+    // The same burr standing still, or not cutting (its spindle stopped), feels nothing.
+    let mut still = g.clone();
+    for _ in 0..200 {
+        still.step(&bone, &p, R, true, DT, &Vector3::zeros(), &Vector3::z());
+    }
+    assert!(still.force().norm() < 1e-3 * full, "{:?}", still.force());
+    let stopped = g.step(&bone, &p, R, false, DT, &down, &Vector3::z());
+    assert_eq!(stopped, Vector3::zeros());
 }
 
 #[test]

@@ -203,10 +203,12 @@ impl Plant {
         let spindle_axis =
             bone_pose.rotation.inverse() * (self.robot.base_pose().rotation * Vector3::z()) * spin;
         let f_bone = self.cutting.step(
-            cut.volume_m3,
+            &self.bone,
+            &burr_bone.coords,
+            radius,
+            remove,
             dt,
             &v_rel,
-            cut.direction_from(&burr_bone.coords).as_ref(),
             &spindle_axis,
         );
         // A burr that does not spin rests on the material about it.
