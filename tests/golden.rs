@@ -79,12 +79,18 @@ fn shipped_scenarios_print_their_golden_metrics() {
 /// The ideal world is one setting, not gone: every shipped scenario as it was before the error
 /// sources (issue 11), with `world = "ideal"` (`tests/golden/ideal/NAME.toml`), prints every
 /// metric of its earlier golden (`tests/golden/ideal/NAME.json`) unchanged; only the
-/// tracker-record metrics the sources brought (`errors_as_tracked`, `as_tracked`) and the tremor
-/// band's attenuation (`tremor_attenuation_db`, issue 12) are new.
+/// tracker-record metrics the sources brought (`errors_as_tracked`, `as_tracked`), the tremor
+/// band's attenuation (`tremor_attenuation_db`, issue 12) and every joint's largest error
+/// (`max_joint_errors`, issue 13) are new.
 #[test]
 fn the_ideal_world_keeps_every_earlier_metric() {
     /// Metrics added since the ideal goldens were written.
-    const LATER: [&str; 3] = ["errors_as_tracked", "as_tracked", "tremor_attenuation_db"];
+    const LATER: [&str; 4] = [
+        "errors_as_tracked",
+        "as_tracked",
+        "tremor_attenuation_db",
+        "max_joint_errors",
+    ];
     fn strip(v: serde_json::Value) -> serde_json::Value {
         use serde_json::Value;
         match v {

@@ -1,4 +1,4 @@
-//! The bone block: its configuration and errors, the voxels (parry `Voxels` + a dense bitset), cutting by the burr, the groove and the safety boundary's depth.
+//! The bone block: its configuration and errors, the voxels (a dense bitset; parry `Voxels` built from it on demand), cutting by the burr, the groove and the safety boundary's depth.
 
 use super::cutting::Material;
 use super::error::{invalid, BoneError};
@@ -168,7 +168,8 @@ pub struct Bone {
     pub(super) deepest_any: u16,
     /// Voxel-centre coordinates `(origin + i + ½)·h` per axis, m.
     pub(super) centres: [Vec<f64>; 3],
-    pub(super) voxels: Voxels,
+    /// [`Bone::cut`]'s list of hit words, kept between calls so a cut allocates nothing.
+    pub(super) scratch: Vec<(usize, usize, usize, u64)>,
     /// The bone's extent in x and y, `[x0, x1, y0, y1]` (m): the dura lies under it.
     pub(super) footprint: [f64; 4],
     pub(super) initial_filled: usize,
@@ -208,37 +209,32 @@ impl Bone {
             )));
         }
         let [_, ny, _] = occ.dims;
-        let mut keys = Vec::new();
-        for (col, words) in occ.bits.chunks_exact(occ.words_per_column).enumerate() {
-            let (ix, iy) = (col / ny, col % ny);
-            for (w, &word) in words.iter().enumerate() {
-                let mut m = word;
-                while m != 0 {
-                    let l = w * 64 + m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    keys.push(IVector::new(
-                        occ.origin[0] + ix as i32,
-                        occ.origin[1] + iy as i32,
-                        occ.origin[2] + l as i32,
-                    ));
-                }
-            }
-        }
-        if keys.is_empty() {
-            return Err(BoneError::InvalidMesh(
-                "no voxel centre lies inside the mesh".into(),
-            ));
-        }
-        let voxels = Voxels::new(Vector::splat(h as f32), &keys);
-        let columns = occ.dims[0] * occ.dims[1];
-        // The bone's footprint: the faces of its outermost voxels in x and y.
+        // Filled voxels and the bone's footprint (the faces of its outermost voxels in x and
+        // y), counted from the bitset: the bone keeps no parry copy of its voxels
+        // ([`Bone::voxels`] builds one when asked).
+        let mut filled = 0;
         let (mut lo, mut hi) = ([i32::MAX; 2], [i32::MIN; 2]);
-        for k in &keys {
+        for (col, words) in occ.bits.chunks_exact(occ.words_per_column).enumerate() {
+            let n: u32 = words.iter().map(|w| w.count_ones()).sum();
+            if n == 0 {
+                continue;
+            }
+            filled += n as usize;
+            let k = [
+                occ.origin[0] + (col / ny) as i32,
+                occ.origin[1] + (col % ny) as i32,
+            ];
             for a in 0..2 {
                 lo[a] = lo[a].min(k[a]);
                 hi[a] = hi[a].max(k[a]);
             }
         }
+        if filled == 0 {
+            return Err(BoneError::InvalidMesh(
+                "no voxel centre lies inside the mesh".into(),
+            ));
+        }
+        let columns = occ.dims[0] * occ.dims[1];
         let footprint = [
             lo[0] as f64 * h,
             (hi[0] + 1) as f64 * h,
@@ -259,8 +255,8 @@ impl Bone {
                     .map(|i| (occ.origin[a] as f64 + i as f64 + 0.5) * h)
                     .collect()
             }),
-            voxels,
-            initial_filled: keys.len(),
+            scratch: Vec::new(),
+            initial_filled: filled,
             removed: 0,
             footprint,
         })
@@ -276,15 +272,34 @@ impl Bone {
         self.h
     }
 
-    /// parry's voxel shape (bone frame = its local frame), kept in sync with every cut.
-    pub fn voxels(&self) -> &Voxels {
-        &self.voxels
+    /// The bone's current voxels as a parry shape (bone frame = its local frame), built from
+    /// the bitset on each call (the bone keeps no parry copy: a run needs only the small
+    /// [`Bone::patch`] about the burr, and the copy cost 18 MB and a `set_voxel` per removal).
+    pub fn voxels(&self) -> Voxels {
+        let mut keys = Vec::with_capacity(self.filled_count());
+        let ny = self.dims[1];
+        for (col, words) in self.bits.chunks_exact(self.words_per_column).enumerate() {
+            let (ix, iy) = (col / ny, col % ny);
+            for (w, &word) in words.iter().enumerate() {
+                let mut m = word;
+                while m != 0 {
+                    let l = w * 64 + m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    keys.push(IVector::new(
+                        self.origin[0] + ix as i32,
+                        self.origin[1] + iy as i32,
+                        self.origin[2] + l as i32,
+                    ));
+                }
+            }
+        }
+        Voxels::new(Vector::splat(self.h as f32), &keys)
     }
 
-    /// A new `SharedShape` holding a copy of the current voxels, for a rapier collider (give it
+    /// A new `SharedShape` holding the current voxels, for a rapier collider (give it
     /// `.density(0.0)`); replay later cuts on it with [`Cut::apply_to`].
     pub fn shared_shape(&self) -> SharedShape {
-        SharedShape::new(self.voxels.clone())
+        SharedShape::new(self.voxels())
     }
 
     /// Semi-open key range `[min, max)` of the dense voxel grid.
@@ -377,12 +392,12 @@ impl Bone {
         self.removed as f64 * self.h.powi(3)
     }
 
-    /// Memory held by the bone: parry's `Voxels::total_memory_size()` (which does not shrink as
-    /// voxels are removed) plus the dense bitset and the per-column groove depths, bytes.
+    /// Memory held by the bone: the dense bitset, the per-column groove depths and the voxel
+    /// centres, bytes.
     pub fn total_memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>()
-            + self.voxels.total_memory_size()
             + self.bits.capacity() * std::mem::size_of::<u64>()
+            + self.scratch.capacity() * std::mem::size_of::<(usize, usize, usize, u64)>()
             + self.deepest.capacity() * std::mem::size_of::<u16>()
             + self.centres.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
@@ -489,18 +504,19 @@ impl Bone {
     }
 
     /// Removes every filled voxel whose centre lies inside the closed burr sphere
-    /// (`|centre − burr_centre|² ≤ radius²`), updating parry's voxels too. Idempotent; a
-    /// non-finite centre or a radius ≤ 0 removes nothing.
+    /// (`|centre − burr_centre|² ≤ radius²`). Idempotent; a non-finite centre or a radius ≤ 0
+    /// removes nothing.
     pub fn cut(&mut self, burr_centre_bone: &Vector3<f64>, radius_m: f64) -> Cut {
         let mut out = Cut::default();
-        let mut words: Vec<(usize, usize, usize, u64)> = Vec::new();
+        let mut words = std::mem::take(&mut self.scratch);
+        words.clear();
         self.sphere_hits(burr_centre_bone, radius_m, |ix, iy, w, hit| {
             words.push((ix, iy, w, hit))
         });
         let ny = self.dims[1];
         let wpc = self.words_per_column;
         let mut sum = Vector3::zeros();
-        for (ix, iy, w, mut hit) in words {
+        for &(ix, iy, w, mut hit) in &words {
             let col = ix * ny + iy;
             self.bits[col * wpc + w] &= !hit;
             let first = (w * 64 + hit.trailing_zeros() as usize) as u16;
@@ -515,12 +531,11 @@ impl Bone {
                     self.origin[1] + iy as i32,
                     self.origin[2] + l as i32,
                 ];
-                self.voxels
-                    .set_voxel(IVector::new(key[0], key[1], key[2]), false);
                 sum += Vector3::new(x, y, self.centres[2][l]);
                 out.changed_keys.push(key);
             }
         }
+        self.scratch = words;
         out.removed = out.changed_keys.len();
         if out.removed > 0 {
             self.removed += out.removed;

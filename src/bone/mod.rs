@@ -23,8 +23,9 @@
 //! out with 786 942 voxels instead of 1 500 000 (test
 //! `parry_voxelized_mesh_of_the_block_for_comparison`).
 //!
-//! [`Bone`] keeps parry's `Voxels` (for a rapier collider with `.density(0.0)`) in sync with a
-//! dense bitset (one bit per voxel, columns along `z`) that makes [`Bone::cut`] cheap.
+//! [`Bone`] holds a dense bitset (one bit per voxel, columns along `z`) that makes
+//! [`Bone::cut`] cheap; [`Bone::voxels`] builds parry's `Voxels` from it (for a rapier collider
+//! with `.density(0.0)`) and [`Bone::patch`] the small part about the burr that a run uses.
 //!
 //! # Cutting
 //!

@@ -56,7 +56,7 @@ fn default_block_voxel_count_volume_and_memory() {
     assert!((bone.initial_volume_m3() - exact).abs() <= layer);
     println!(
         "default block: {} voxels, volume {:.4} mm³ (box {:.4} mm³), memory {:.2} MiB \
-         (parry Voxels {:.2} MiB)",
+         (a parry `Voxels` copy would hold {:.2} MiB)",
         bone.initial_count(),
         bone.initial_volume_m3() * 1e9,
         exact * 1e9,
@@ -201,13 +201,12 @@ fn straight_cut_matches_swept_volume() {
         analytic * 1e9
     );
     assert!(err.abs() < 10.0);
-    // parry's voxels stay in sync.
+    // parry's voxels, built from the bitset, agree with it.
     assert_eq!(parry_filled(&bone), bone.filled_count());
+    let vox = bone.voxels();
     for c in cuts.iter().filter(|c| c.removed > 0).take(50) {
         for k in &c.changed_keys {
-            let s = bone
-                .voxels()
-                .voxel_state(parry3d::math::IVector::new(k[0], k[1], k[2]));
+            let s = vox.voxel_state(parry3d::math::IVector::new(k[0], k[1], k[2]));
             assert!(s.is_none_or(|s| s.is_empty()));
         }
     }
@@ -297,7 +296,7 @@ fn removal_is_idempotent_and_deterministic() {
     assert_eq!(c1, c2);
     assert_eq!(b1.bits, b2.bits);
     // Replaying the cuts on a copy of the original voxels gives the same shape.
-    let mut copy = default_bone().voxels().clone();
+    let mut copy = default_bone().voxels();
     for c in &c1 {
         c.apply_to(&mut copy);
     }

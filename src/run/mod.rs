@@ -42,8 +42,8 @@ pub mod tick;
 pub use crate::scenario::{planned_path, task_frame};
 pub use model::{Model, Seeds, POSITIONING_S};
 pub use observe::{
-    Frame, MasterFrame, Observer, RunResult, Samples, ScenarioResult, TeleopMetrics, Tick,
-    TrackedSummary,
+    Frame, JointErrorReport, MasterFrame, Observer, RunResult, Samples, ScenarioResult,
+    TeleopMetrics, Tick, TrackedSummary,
 };
 pub use options::{
     diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,

@@ -12,6 +12,20 @@ use controller::master as mk;
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
+/// The largest error of each kind of joint over a run ([`crate::world::JointErrors`]), each
+/// joint measured on the axes it locks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct JointErrorReport {
+    /// Loop closures: distance between the two joint frames (mm).
+    pub loops_mm: f64,
+    /// Tree joints (sliders, ball joints): translation along their locked axes (mm).
+    pub tree_mm: f64,
+    /// Tree joints: rotation about their locked axes (mrad).
+    pub tree_mrad: f64,
+    /// The angular support (3-RRR+C): rotation about its locked axes (mrad).
+    pub support_mrad: f64,
+}
+
 /// What one repetition measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunResult {
@@ -44,6 +58,8 @@ pub struct RunResult {
     pub spindle_stopped_s: Option<f64>,
     /// Largest loop-closure error over the run (mm).
     pub max_loop_error_mm: f64,
+    /// Largest error of every joint over the run, the worst joint of each kind.
+    pub max_joint_errors: JointErrorReport,
     /// Largest distance between the simulated burr and the closed-form FK of the simulated
     /// slider positions, both in the base frame (mm).
     pub max_fk_error_mm: f64,
@@ -307,6 +323,7 @@ pub struct Metrics {
     path_len_m: f64,
     geometry: HandheldGeometry,
     max_loop: f64,
+    max_joints: crate::world::JointErrors,
     max_fk: f64,
     saturated: usize,
     ticks: usize,
@@ -357,6 +374,7 @@ impl Metrics {
             path_len_m,
             geometry,
             max_loop: 0.0,
+            max_joints: Default::default(),
             max_fk: 0.0,
             saturated: 0,
             ticks: 0,
@@ -438,6 +456,12 @@ impl Metrics {
             max_penetration_mm: self.safety.max_penetration_m() * 1e3,
             spindle_stopped_s: self.stopped_s,
             max_loop_error_mm: self.max_loop * 1e3,
+            max_joint_errors: JointErrorReport {
+                loops_mm: self.max_joints.loops_m * 1e3,
+                tree_mm: self.max_joints.tree_m * 1e3,
+                tree_mrad: self.max_joints.tree_rad * 1e3,
+                support_mrad: self.max_joints.support_rad * 1e3,
+            },
             max_fk_error_mm: self.max_fk * 1e3,
             saturated_fraction: self.saturated as f64 / ticks,
             max_cutting_force_n: self.max_force,
@@ -476,6 +500,7 @@ impl Observer for Metrics {
         let e = &f.burr_task;
         self.acc.add([e.x, e.y, e.z], self.path_len_m);
         self.max_loop = self.max_loop.max(f.loop_error);
+        self.max_joints = self.max_joints.max(f.world.joint_errors());
         if let Ok(p_fk) = controller::handheld::fk(&self.geometry, &f.q) {
             self.max_fk = self
                 .max_fk

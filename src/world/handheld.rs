@@ -35,6 +35,8 @@ pub struct HandheldWorld {
     base: RigidBodyHandle,
     sliders: [RigidBodyHandle; 3],
     slider_joints: [ImpulseJointHandle; 3],
+    /// The 3-RRR+C support's joint.
+    support: ImpulseJointHandle,
     /// The body carrying the burr (the platform, once the fixed joints are merged) and the
     /// burr centre in that body's frame.
     burr: (RigidBodyHandle, Point3<f64>),
@@ -162,7 +164,7 @@ impl HandheldWorld {
             )))
             .contacts_enabled(false)
             .build();
-        physics.impulse_joints.insert(base, platform, support, true);
+        let support = physics.impulse_joints.insert(base, platform, support, true);
         for &j in &slider_joints {
             let joint = physics
                 .impulse_joints
@@ -191,6 +193,7 @@ impl HandheldWorld {
             base,
             sliders,
             slider_joints,
+            support,
             burr,
             bone,
             slider_home,
@@ -390,6 +393,29 @@ impl HandheldWorld {
     /// Largest loop-closure error (m).
     pub fn loop_error(&self) -> f64 {
         self.robot.loop_error(&self.physics.bodies)
+    }
+
+    /// The worst error of the loop closures, the tree joints and the angular support, each
+    /// joint measured on the axes it locks (the sliders' drives and limits are not locks).
+    pub fn joint_errors(&self) -> super::JointErrors {
+        let bodies = &self.physics.bodies;
+        let mut e = super::JointErrors {
+            loops_m: self.loop_error(),
+            ..Default::default()
+        };
+        for (h, j) in self.physics.impulse_joints.iter() {
+            if self.robot.closures.iter().any(|c| c.joint == h) {
+                continue;
+            }
+            let (lin, ang) = super::locked_violation(bodies, j);
+            if h == self.support {
+                e.support_rad = e.support_rad.max(ang);
+            } else {
+                e.tree_m = e.tree_m.max(lin);
+                e.tree_rad = e.tree_rad.max(ang);
+            }
+        }
+        e
     }
 
     /// Sets the drives' velocity commands (m/s), held for `dt` seconds: each drive reaches for

@@ -143,6 +143,56 @@ impl LoadedRobot {
     }
 }
 
+/// How far a world's impulse joints stray from what they lock, the worst joint of each kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct JointErrors {
+    /// Loop closures: distance between the two joint frames' origins (m).
+    pub loops_m: f64,
+    /// Tree joints (sliders, ball joints): the translation along their locked axes (m).
+    pub tree_m: f64,
+    /// Tree joints: the rotation about their locked axes (rad).
+    pub tree_rad: f64,
+    /// The angular support: the rotation about its locked axes (rad).
+    pub support_rad: f64,
+}
+
+impl JointErrors {
+    /// The larger of each figure.
+    pub fn max(self, o: JointErrors) -> JointErrors {
+        JointErrors {
+            loops_m: self.loops_m.max(o.loops_m),
+            tree_m: self.tree_m.max(o.tree_m),
+            tree_rad: self.tree_rad.max(o.tree_rad),
+            support_rad: self.support_rad.max(o.support_rad),
+        }
+    }
+}
+
+/// A joint's violation of its locked axes: (translation along the locked linear axes, m;
+/// rotation about the locked angular axes, rad), in its first frame.
+pub fn locked_violation(bodies: &RigidBodySet, j: &ImpulseJoint) -> (f64, f64) {
+    let a = pose_to_na(bodies[j.body1()].position()) * pose_to_na(&j.data.local_frame1);
+    let b = pose_to_na(bodies[j.body2()].position()) * pose_to_na(&j.data.local_frame2);
+    let rel = a.inverse() * b;
+    let (t, r) = (rel.translation.vector, rel.rotation.scaled_axis());
+    let locked = j.data.locked_axes;
+    let axes = [
+        (JointAxesMask::LIN_X, t.x, true),
+        (JointAxesMask::LIN_Y, t.y, true),
+        (JointAxesMask::LIN_Z, t.z, true),
+        (JointAxesMask::ANG_X, r.x, false),
+        (JointAxesMask::ANG_Y, r.y, false),
+        (JointAxesMask::ANG_Z, r.z, false),
+    ];
+    let (mut lin, mut ang) = (0.0, 0.0);
+    for (m, v, linear) in axes {
+        if locked.contains(m) {
+            *(if linear { &mut lin } else { &mut ang }) += v * v;
+        }
+    }
+    (lin.sqrt(), ang.sqrt())
+}
+
 /// How a robot's tree joints are built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TreeJoints {
