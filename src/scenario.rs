@@ -351,11 +351,12 @@ pub struct PhysicsSection {
 
 impl Default for PhysicsSection {
     fn default() -> Self {
-        // 16 × 4 keeps every loop closed within 10 µm through a whole grinding run (4 × 4:
-        // 44 µm at the cutting-force peaks, though 21× faster than real time); see BENCHMARKS.md.
+        // 8 × 4 keeps every joint within 10 µm through a whole grinding run (paper_assisted,
+        // seed 1: loops 4.8 µm, tree joints 7.3 µm, sliders 0.36 mrad) at 1.74× fewer
+        // instructions than 16 × 4; 4 × 4 opens the loops to 21 µm. BENCHMARKS.md, issue 13.
         PhysicsSection {
             rate_hz: 1000.0,
-            substeps: 16,
+            substeps: 8,
             pgs_iterations: 4,
         }
     }
@@ -723,10 +724,10 @@ const PHYSICS_RATE: Key = Key::number(
 const SUBSTEPS: Key = Key::integer(
     "physics.substeps",
     "",
-    "16",
+    "8",
     1,
     256,
-    "16 keeps the loops closed within 10 µm (BENCHMARKS.md); solver time grows linearly",
+    "8 keeps every joint within 10 µm (BENCHMARKS.md); solver time grows linearly",
 );
 const PGS: Key = Key::integer(
     "physics.pgs_iterations",

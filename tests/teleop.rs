@@ -145,9 +145,11 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
         assert!(m.max_torque_ratio <= 1.0, "{m:?}");
         assert!(m.max_torque_ratio > 0.3, "the motors carry the arm: {m:?}");
     }
-    // Motors barely stronger than the arm's weight (1.25 N·m at the joints; the weight puts up to
+    // Motors barely stronger than the arm's weight (1.23 N·m at the joints; the weight puts up to
     // about 1.2 N·m on J2 at the path's far end), the shipped fixture: the saturation must engage,
-    // and every commanded torque still stay within the limits at every step.
+    // and every commanded torque still stay within the limits at every step. (With 1.25 N·m the
+    // peak came to 1.2475 N·m at 8 substeps: the limit was no longer reached, so the test would
+    // not have exercised the saturation.)
     // The ideal world's operator (the calibrated one every trial), as when the motors were
     // chosen to saturate on this path; a trial's own operator may drift less.
     let mut s = load("teleop_haptic.toml");
@@ -157,7 +159,7 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
         .as_mut()
         .unwrap()
         .capstan
-        .max_motor_torque_nm = 0.125;
+        .max_motor_torque_nm = 0.123;
     let limit = s
         .scenario
         .master
