@@ -58,7 +58,8 @@ pub struct RunResult {
     pub spindle_stopped_s: Option<f64>,
     /// Largest loop-closure error over the run (mm).
     pub max_loop_error_mm: f64,
-    /// Largest error of every joint over the run, the worst joint of each kind.
+    /// Largest error of every joint over the whole run (the positioning phase too), the worst
+    /// joint of each kind.
     pub max_joint_errors: JointErrorReport,
     /// Largest distance between the simulated burr and the closed-form FK of the simulated
     /// slider positions, both in the base frame (mm).
@@ -413,6 +414,12 @@ impl Metrics {
         if let Some((acc, len)) = &mut self.tracked {
             acc.add(task, *len);
         }
+    }
+
+    /// The joints' errors after a step of the positioning phase, which the observers do not
+    /// see: `max_joint_errors` covers the whole run.
+    pub fn joints_settling(&mut self, e: crate::world::JointErrors) {
+        self.max_joints = self.max_joints.max(e);
     }
 
     /// Marks the run as stopped at `t` by an unstable haptic loop.

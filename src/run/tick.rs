@@ -494,6 +494,8 @@ fn run(
             _ => None,
         };
         if !measuring {
+            // The joints' errors count over the whole run, the positioning phase too.
+            metrics.joints_settling(plant.robot.joint_errors());
             continue;
         }
         // 9. Observers: the metrics and the caller's.
