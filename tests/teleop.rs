@@ -145,28 +145,33 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
         assert!(m.max_torque_ratio <= 1.0, "{m:?}");
         assert!(m.max_torque_ratio > 0.3, "the motors carry the arm: {m:?}");
     }
-    // Motors barely stronger than the arm's weight (1.23 N·m at the joints; the weight puts up to
-    // about 1.2 N·m on J2 at the path's far end), the shipped fixture: the saturation must engage,
-    // and every commanded torque still stay within the limits at every step. (With 1.25 N·m the
-    // peak came to 1.2475 N·m at 8 substeps: the limit was no longer reached, so the test would
-    // not have exercised the saturation.)
+    // Motors barely stronger than the arm's weight (the weight puts up to about 1.2 N·m on J2
+    // at the path's far end), the shipped fixture: the saturation must engage, and every
+    // commanded torque still stay within the limits at every step. The limit is set to 98 %
+    // of the peak torque of the same run with motors that never saturate, so the test reaches
+    // it whatever the solver settings (a fixed 1.25 N·m stopped being reached when they
+    // changed: issue 13).
     // The ideal world's operator (the calibrated one every trial), as when the motors were
     // chosen to saturate on this path; a trial's own operator may drift less.
     let mut s = load("teleop_haptic.toml");
     s.scenario.world = surgbench::sources::WorldKind::Ideal;
-    s.scenario
-        .master
-        .as_mut()
-        .unwrap()
-        .capstan
-        .max_motor_torque_nm = 0.123;
-    let limit = s
-        .scenario
-        .master
-        .as_ref()
-        .unwrap()
-        .capstan
-        .joint_torque_limit_nm();
+    let strong = 0.5; // N·m at the motor: 5 N·m at the joints, far above any demand here
+    fn capstan(s: &mut surgbench::scenario::LoadedScenario) -> &mut CapstanParams {
+        &mut s.scenario.master.as_mut().unwrap().capstan
+    }
+    capstan(&mut s).max_motor_torque_nm = strong;
+    let free = run::run_once(&run::Model::compile(&s).unwrap(), 1).unwrap();
+    let peak = teleop(&free)
+        .max_torque_nm
+        .iter()
+        .fold(0.0_f64, |a, &b| a.max(b));
+    let per_motor = capstan(&mut s).joint_torque_limit_nm() / strong;
+    assert!(
+        peak < 0.9 * strong * per_motor,
+        "the strong motors saturated: {peak}"
+    );
+    capstan(&mut s).max_motor_torque_nm = 0.98 * peak / per_motor;
+    let limit = capstan(&mut s).joint_torque_limit_nm();
     let mut worst: f64 = 0.0;
     let r = run::run_observed(
         &run::Model::compile(&s).unwrap(),

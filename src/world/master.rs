@@ -82,13 +82,18 @@ pub struct MasterWorld {
 
 impl MasterWorld {
     /// Solver settings that meet the accuracy figures of the module documentation: 1 kHz,
-    /// 4 substeps × 16 PGS iterations (PGS iterations are what tightens the loop closures; they
-    /// cost less than substeps), millimetre length unit. About 10 000 steps/s on one core.
+    /// 2 substeps × 32 PGS iterations, millimetre length unit. PGS iterations are what tightens
+    /// the loop closures, and they cost far less than substeps: every substep updates the
+    /// multibody's mass matrix, which was 35 % of a teleoperated run at 4 × 16 (issue 13,
+    /// callgrind). Measured on the shipped teleoperated scenarios, 5 seeds each: 2 × 32 keeps
+    /// the wrist point within 0.91 µm of the D-H FK and the loops within 0.34 µm (4 × 16: 0.90
+    /// and 0.35 µm); 2 × 16 and 1 × 32 let them grow to 2.8–3.9 µm; 1 × 64, a 1 ms substep,
+    /// holds them but moves the runs' path errors by 0.01–0.02 mm.
     pub fn solver_settings() -> SolverSettings {
         SolverSettings {
             rate_hz: 1000.0,
-            substeps: 4,
-            pgs_iterations: 16,
+            substeps: 2,
+            pgs_iterations: 32,
             length_unit_m: 1e-3,
         }
     }
