@@ -276,24 +276,31 @@ impl Bone {
     /// the bitset on each call (the bone keeps no parry copy: a run needs only the small
     /// [`Bone::patch`] about the burr, and the copy cost 18 MB and a `set_voxel` per removal).
     pub fn voxels(&self) -> Voxels {
-        let mut keys = Vec::with_capacity(self.filled_count());
+        let [nx, ny, nz] = self.dims;
+        let keys = self.filled_keys([0, nx - 1], [0, ny - 1], [0, nz - 1]);
+        Voxels::new(Vector::splat(self.h as f32), &keys)
+    }
+
+    /// Keys of the filled voxels in the inclusive local index ranges `x`, `y`, `z`, in x, then
+    /// y, then z order.
+    fn filled_keys(&self, x: [usize; 2], y: [usize; 2], z: [usize; 2]) -> Vec<IVector> {
         let ny = self.dims[1];
-        for (col, words) in self.bits.chunks_exact(self.words_per_column).enumerate() {
-            let (ix, iy) = (col / ny, col % ny);
-            for (w, &word) in words.iter().enumerate() {
-                let mut m = word;
-                while m != 0 {
-                    let l = w * 64 + m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    keys.push(IVector::new(
-                        self.origin[0] + ix as i32,
-                        self.origin[1] + iy as i32,
-                        self.origin[2] + l as i32,
-                    ));
+        let mut keys = Vec::new();
+        for ix in x[0]..=x[1] {
+            for iy in y[0]..=y[1] {
+                let col = ix * ny + iy;
+                for l in z[0]..=z[1] {
+                    if self.filled_local(col, l) {
+                        keys.push(IVector::new(
+                            self.origin[0] + ix as i32,
+                            self.origin[1] + iy as i32,
+                            self.origin[2] + l as i32,
+                        ));
+                    }
                 }
             }
         }
-        Voxels::new(Vector::splat(self.h as f32), &keys)
+        keys
     }
 
     /// A new `SharedShape` holding the current voxels, for a rapier collider (give it
@@ -348,22 +355,7 @@ impl Bone {
         ) else {
             return None;
         };
-        let [_, ny, _] = self.dims;
-        let mut keys = Vec::new();
-        for ix in x0..=x1 {
-            for iy in y0..=y1 {
-                let col = ix * ny + iy;
-                for l in z0..=z1 {
-                    if self.filled_local(col, l) {
-                        keys.push(IVector::new(
-                            self.origin[0] + ix as i32,
-                            self.origin[1] + iy as i32,
-                            self.origin[2] + l as i32,
-                        ));
-                    }
-                }
-            }
-        }
+        let keys = self.filled_keys([x0, x1], [y0, y1], [z0, z1]);
         (!keys.is_empty()).then(|| Voxels::new(Vector::splat(self.h as f32), &keys))
     }
 
@@ -566,56 +558,6 @@ impl Bone {
         (n as f64 * self.h.powi(3), (n > 0).then(|| sum / n as f64))
     }
 
-    /// The engaged cross-section of a burr of `radius_m` at `c` moving along the unit vector
-    /// `dir` (m², bone frame): the projection on the plane normal to `dir` of the material
-    /// touching the burr's front, and the unit vector from `c` to that material's weighted
-    /// centroid (`None` when nothing touches).
-    ///
-    /// Measured on the shell of filled voxels within two voxels of the burr's surface, each
-    /// weighted by
-    /// * a hat `1 − |ρ − r − h| / h` of its centre's distance `ρ` from `c` (zero on the burr's
-    ///   surface, where [`Bone::cut`] removes it, and two voxels out): the shell's material
-    ///   enters and leaves the estimate continuously as the burr moves, and a hat one voxel
-    ///   wide sums over the lattice almost without the ripple of the voxel passage (its
-    ///   spectrum vanishes at the lattice's frequency);
-    /// * `max(0, cos θ)` of its angle to `dir` (the front hemisphere, projected);
-    /// * `(r/ρ)²`, which maps the shell back onto the burr's surface.
-    ///
-    /// `A = h³ Σ w / h` (the hat integrates to `h` along `ρ`).
-    pub fn engaged(
-        &self,
-        c: &Vector3<f64>,
-        radius_m: f64,
-        dir: &Vector3<f64>,
-    ) -> (f64, Option<Vector3<f64>>) {
-        let h = self.h;
-        let r = radius_m;
-        let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
-        self.sphere_hits(c, r + 2.0 * h, |ix, iy, w, mut hit| {
-            let (dx, dy) = (self.centres[0][ix] - c.x, self.centres[1][iy] - c.y);
-            while hit != 0 {
-                let l = w * 64 + hit.trailing_zeros() as usize;
-                hit &= hit - 1;
-                let d = Vector3::new(dx, dy, self.centres[2][l] - c.z);
-                let rho = d.norm();
-                let cos = d.dot(dir) / rho;
-                if !(rho > r && cos > 0.0) {
-                    continue;
-                }
-                let hat = (1.0 - (rho - r - h).abs() / h).max(0.0);
-                let wt = hat * cos * (r / rho).powi(2);
-                sum_w += wt;
-                sum += d * wt;
-            }
-        });
-        let area = sum_w * h * h;
-        let n = (sum_w > 0.0).then(|| sum / sum_w).and_then(|m| {
-            let len = m.norm();
-            (len > 0.0).then(|| m / len)
-        });
-        (area, n)
-    }
-
     /// Cross-section of the groove at `x_m`: for every column `(x, y)` of the voxel slab
     /// containing `x_m` in which something was removed, `(y of the column centre, z of the
     /// bottom face of the deepest removed voxel)`, ordered by `y`. That `z` is the floor of the
@@ -684,12 +626,53 @@ impl Bone {
 }
 
 impl Material for Bone {
+    /// The engaged cross-section of a burr of `radius_m` at `c` moving along the unit vector
+    /// `dir` (m², bone frame): the projection on the plane normal to `dir` of the material
+    /// touching the burr's front, and the unit vector from `c` to that material's weighted
+    /// centroid (`None` when nothing touches).
+    ///
+    /// Measured on the shell of filled voxels within two voxels of the burr's surface, each
+    /// weighted by
+    /// * a hat `1 − |ρ − r − h| / h` of its centre's distance `ρ` from `c` (zero on the burr's
+    ///   surface, where [`Bone::cut`] removes it, and two voxels out): the shell's material
+    ///   enters and leaves the estimate continuously as the burr moves, and a hat one voxel
+    ///   wide sums over the lattice almost without the ripple of the voxel passage (its
+    ///   spectrum vanishes at the lattice's frequency);
+    /// * `max(0, cos θ)` of its angle to `dir` (the front hemisphere, projected);
+    /// * `(r/ρ)²`, which maps the shell back onto the burr's surface.
+    ///
+    /// `A = h³ Σ w / h` (the hat integrates to `h` along `ρ`).
     fn engaged(
         &self,
         c: &Vector3<f64>,
         radius_m: f64,
         dir: &Vector3<f64>,
     ) -> (f64, Option<Vector3<f64>>) {
-        Bone::engaged(self, c, radius_m, dir)
+        let h = self.h;
+        let r = radius_m;
+        let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
+        self.sphere_hits(c, r + 2.0 * h, |ix, iy, w, mut hit| {
+            let (dx, dy) = (self.centres[0][ix] - c.x, self.centres[1][iy] - c.y);
+            while hit != 0 {
+                let l = w * 64 + hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                let d = Vector3::new(dx, dy, self.centres[2][l] - c.z);
+                let rho = d.norm();
+                let cos = d.dot(dir) / rho;
+                if !(rho > r && cos > 0.0) {
+                    continue;
+                }
+                let hat = (1.0 - (rho - r - h).abs() / h).max(0.0);
+                let wt = hat * cos * (r / rho).powi(2);
+                sum_w += wt;
+                sum += d * wt;
+            }
+        });
+        let area = sum_w * h * h;
+        let n = (sum_w > 0.0).then(|| sum / sum_w).and_then(|m| {
+            let len = m.norm();
+            (len > 0.0).then(|| m / len)
+        });
+        (area, n)
     }
 }

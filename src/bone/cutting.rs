@@ -15,7 +15,7 @@ pub const MIN_FEED_SPEED_M_PER_S: f64 = 0.5e-3;
 pub trait Material {
     /// The engaged cross-section (m²) of a burr of `radius_m` at `c` moving along the unit
     /// vector `dir`, and the unit vector from `c` towards the engaged material
-    /// ([`super::Bone::engaged`]).
+    /// (for the bone, see the implementation on [`super::Bone`]).
     fn engaged(
         &self,
         c: &Vector3<f64>,
@@ -131,11 +131,11 @@ pub fn groove_cross_section_m2(radius_m: f64, centre_depth_m: f64) -> f64 {
 /// velocity relative to the bone (low-pass filtered, exact discretisation
 /// `α = 1 − e^{−Δt/τ}`) and `A` the engaged cross-section: the projection on the plane normal
 /// to `v̂` of the material touching the burr's front, from the voxels within two voxels of its
-/// surface ([`super::Bone::engaged`]). It is a function of where the burr is in the material,
-/// not of how many voxels happened to vanish in the step: the earlier estimate `A = MRR/|v|`
-/// (removed volume over speed) burst to 3–7 N whenever several voxel layers vanished together
-/// while the burr slowed, and those bursts set the loop closures' largest errors
-/// (BENCHMARKS.md). The walking
+/// surface ([`Material::engaged`] of [`super::Bone`]). It is a function of where the burr is
+/// in the material, not of how many voxels happened to vanish in the step: the earlier
+/// estimate `A = MRR/|v|` (removed volume over speed) burst to 3–7 N whenever several voxel
+/// layers vanished together while the burr slowed, and those bursts set the loop closures'
+/// largest errors (BENCHMARKS.md). The walking
 /// friction is `μ·F` along `−(ω̂ × n̂)/|ω̂ × n̂|`, opposite to the burr surface's velocity at
 /// the contact, `n̂` the unit vector from the burr centre to the engaged material's centroid and
 /// `ω̂` the spindle axis signed by the rotation sense; zero when the spindle is stopped or
@@ -215,7 +215,8 @@ impl CuttingForce {
                 * (speed / MIN_FEED_SPEED_M_PER_S).min(1.0);
             self.feed = -dir * magnitude;
             let axis_norm = spindle_axis.norm();
-            if let (true, Some(n)) = (m.spindle_rpm != 0.0 && axis_norm > 0.0, towards) {
+            let spinning = m.spindle_rpm != 0.0 && axis_norm > 0.0;
+            if let Some(n) = towards.filter(|_| spinning) {
                 let omega = spindle_axis / axis_norm * m.spindle_rpm.signum();
                 let t = omega.cross(&n);
                 let tn = t.norm();

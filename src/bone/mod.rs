@@ -32,8 +32,9 @@
 //! The burr is a sensor, not a rigid contact (RAPIER_NOTES: removing only the voxels whose
 //! centres are inside the burr stalls a rigid-contact cut after one layer). [`Bone::cut`] removes
 //! every filled voxel whose centre is inside the closed burr sphere; the force on the tool is
-//! modelled by [`CuttingForce`] from the engaged cross-section ([`Bone::engaged`]). A burr that
-//! does not spin removes nothing: the material inside it pushes it out ([`idle_contact_force`]).
+//! modelled by [`CuttingForce`] from the engaged cross-section (the bone's
+//! [`Material::engaged`]). A burr that does not spin removes nothing: the material inside it
+//! pushes it out ([`idle_contact_force`]).
 
 mod contact;
 mod cutting;

@@ -507,7 +507,7 @@ impl Observer for Metrics {
         let e = &f.burr_task;
         self.acc.add([e.x, e.y, e.z], self.path_len_m);
         self.max_loop = self.max_loop.max(f.loop_error);
-        self.max_joints = self.max_joints.max(f.world.joint_errors());
+        self.max_joints = self.max_joints.max(f.world.joint_errors(f.loop_error));
         if let Ok(p_fk) = controller::handheld::fk(&self.geometry, &f.q) {
             self.max_fk = self
                 .max_fk

@@ -495,7 +495,7 @@ fn run(
         };
         if !measuring {
             // The joints' errors count over the whole run, the positioning phase too.
-            metrics.joints_settling(plant.robot.joint_errors());
+            metrics.joints_settling(plant.robot.joint_errors(loop_error));
             continue;
         }
         // 9. Observers: the metrics and the caller's.

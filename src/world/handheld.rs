@@ -397,10 +397,12 @@ impl HandheldWorld {
 
     /// The worst error of the loop closures, the tree joints and the angular support, each
     /// joint measured on the axes it locks (the sliders' drives and limits are not locks).
-    pub fn joint_errors(&self) -> super::JointErrors {
+    /// `loop_error` is this step's [`HandheldWorld::loop_error`], which every caller has
+    /// already computed.
+    pub fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
         let bodies = &self.physics.bodies;
         let mut e = super::JointErrors {
-            loops_m: self.loop_error(),
+            loops_m: loop_error,
             ..Default::default()
         };
         for (h, j) in self.physics.impulse_joints.iter() {

@@ -144,7 +144,7 @@ impl LoadedRobot {
 }
 
 /// How far a world's impulse joints stray from what they lock, the worst joint of each kind.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointErrors {
     /// Loop closures: distance between the two joint frames' origins (m).
     pub loops_m: f64,
@@ -176,21 +176,18 @@ pub fn locked_violation(bodies: &RigidBodySet, j: &ImpulseJoint) -> (f64, f64) {
     let rel = a.inverse() * b;
     let (t, r) = (rel.translation.vector, rel.rotation.scaled_axis());
     let locked = j.data.locked_axes;
-    let axes = [
-        (JointAxesMask::LIN_X, t.x, true),
-        (JointAxesMask::LIN_Y, t.y, true),
-        (JointAxesMask::LIN_Z, t.z, true),
-        (JointAxesMask::ANG_X, r.x, false),
-        (JointAxesMask::ANG_Y, r.y, false),
-        (JointAxesMask::ANG_Z, r.z, false),
-    ];
-    let (mut lin, mut ang) = (0.0, 0.0);
-    for (m, v, linear) in axes {
-        if locked.contains(m) {
-            *(if linear { &mut lin } else { &mut ang }) += v * v;
-        }
-    }
-    (lin.sqrt(), ang.sqrt())
+    // The norm of the components on the locked axes.
+    let norm = |axes: [(JointAxesMask, f64); 3]| {
+        axes.iter()
+            .filter(|(m, _)| locked.contains(*m))
+            .fold(0.0, |s, (_, v)| s + v * v)
+            .sqrt()
+    };
+    use JointAxesMask as A;
+    (
+        norm([(A::LIN_X, t.x), (A::LIN_Y, t.y), (A::LIN_Z, t.z)]),
+        norm([(A::ANG_X, r.x), (A::ANG_Y, r.y), (A::ANG_Z, r.z)]),
+    )
 }
 
 /// How a robot's tree joints are built.
