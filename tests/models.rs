@@ -644,3 +644,230 @@ fn a_unit_as_built_keeps_the_drives_of_the_users_urdf() {
     let want = format!("velocity=\"{:.9}\"", b.max_speed_m_s);
     assert_eq!(text.matches(&want).count(), 3, "{want}");
 }
+
+/// Every file under `dir`, as paths relative to it, sorted.
+fn tree_under(dir: &Path) -> Vec<String> {
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                out.push(p.strip_prefix(base).unwrap().display().to_string());
+            }
+        }
+    }
+    let mut v = Vec::new();
+    walk(dir, dir, &mut v);
+    v.sort();
+    v
+}
+
+fn assert_files_committed(dir: &Path, files: &models::interop::RobotFiles) {
+    for (rel, bytes) in &files.files {
+        let committed = std::fs::read(dir.join(rel))
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.join(rel).display()));
+        assert!(
+            &committed == bytes,
+            "{} differs from the generator's output: regenerate (models/README.md)",
+            dir.join(rel).display()
+        );
+    }
+}
+
+#[test]
+fn committed_tool_files_are_the_generators_output() {
+    let h = HandheldGeometry::paper_optimum();
+    let m = MasterGeometry::paper_optimum();
+    assert_files_committed(
+        &repo().join("models/handheld"),
+        &models::interop::handheld_mjcf(&h).unwrap(),
+    );
+    assert_files_committed(
+        &repo().join("models/master"),
+        &models::interop::master_mjcf(&m).unwrap(),
+    );
+    let pkg = models::interop::ros2_package(models::interop::ROS_PACKAGE, &h, &m).unwrap();
+    let dir = repo().join("models/ros2/surgbench_description");
+    assert_files_committed(&dir, &pkg);
+    let mut want: Vec<String> = pkg.files.iter().map(|(p, _)| p.clone()).collect();
+    want.sort();
+    assert_eq!(
+        tree_under(&dir),
+        want,
+        "stale or missing files in the ROS 2 package"
+    );
+}
+
+/// Every committed mesh is a closed surface: welded at its exact vertex coordinates, every
+/// directed edge appears once and its reverse once (no boundary edge, no edge of three or
+/// four faces, consistent orientation). The models README says so.
+#[test]
+fn every_committed_mesh_is_watertight() {
+    let mut meshes: Vec<String> = tree_under(&repo().join("models"))
+        .into_iter()
+        .filter(|p| p.ends_with(".stl"))
+        .collect();
+    meshes.sort();
+    assert!(meshes.len() > 30, "{meshes:?}");
+    for rel in meshes {
+        let path = repo().join("models").join(&rel);
+        let tris = models::read_binary_stl(&std::fs::read(&path).unwrap(), &rel).unwrap();
+        let key = |v: [f64; 3]| v.map(f64::to_bits);
+        let mut edges: BTreeMap<([u64; 3], [u64; 3]), usize> = BTreeMap::new();
+        for t in &tris {
+            for k in 0..3 {
+                *edges.entry((key(t[k]), key(t[(k + 1) % 3]))).or_default() += 1;
+            }
+        }
+        for ((a, b), n) in &edges {
+            assert_eq!(*n, 1, "{rel}: a directed edge used {n} times");
+            assert_eq!(
+                edges.get(&(*b, *a)),
+                Some(&1),
+                "{rel}: an edge without its twin"
+            );
+        }
+    }
+}
+
+/// The ROS 2 package's H (ball joints as revolute triples, meshes as package:// URIs) loads
+/// into the bench as the same robot as the bench's own file: the triples merge back into ball
+/// joints, the meshes resolve through the package's package.xml, and every link sits where the
+/// bench's file puts it at a closed-form configuration.
+#[test]
+fn the_revolute_form_loads_as_the_bench_form() {
+    let ros = repo().join("models/ros2/surgbench_description/urdf/handheld.urdf");
+    let (r1, e1) = models::load_urdf(handheld_file()).unwrap();
+    let (r2, e2) = models::load_urdf(&ros).unwrap();
+    let text = std::fs::read_to_string(&ros).unwrap();
+    assert!(text.contains("package://surgbench_description/meshes/handheld/base.stl"));
+    assert!(text.contains("link_1a_joint_ry") && !text.contains("type=\"floating\""));
+    let joints = |r: &urdf_rs::Robot| {
+        let mut v: Vec<(String, String)> = r
+            .joints
+            .iter()
+            .map(|j| (j.name.clone(), format!("{:?}", j.joint_type)))
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(joints(&r1), joints(&r2));
+    let mut s1 = e1.spherical.clone();
+    let mut s2 = e2.spherical.clone();
+    s1.sort();
+    s2.sort();
+    assert_eq!(s1, s2);
+    assert_eq!(e1.loop_joints.len(), e2.loop_joints.len());
+    let g = HandheldGeometry::paper_optimum();
+    let p = hk::fk(&g, &Vector3::new(0.004, 0.019, 0.011)).unwrap();
+    let (positions, balls) = models::interop::handheld_configuration(&g, &p).unwrap();
+    let floating: BTreeMap<String, Isometry3<f64>> = balls
+        .iter()
+        .map(|(k, r)| {
+            (
+                k.clone(),
+                Isometry3::from_parts(Translation3::identity(), *r),
+            )
+        })
+        .collect();
+    let a = models::link_poses(&r1, &positions, &floating);
+    let b = models::link_poses(&r2, &positions, &floating);
+    assert_eq!(a.len(), b.len());
+    for (link, pa) in &a {
+        let pb = b[link];
+        assert!(
+            (pa.translation.vector - pb.translation.vector).norm() < 2e-9,
+            "{link}"
+        );
+        assert!(pa.rotation.angle_to(&pb.rotation) < 1e-9, "{link}");
+    }
+    assert!((a["burr"].translation.vector - p).norm() < 2e-9);
+}
+
+#[test]
+fn format_and_mesh_uri_options() {
+    let dir = temp_dir("uri");
+    // file:// names absolute paths that resolve; the file still loads into the bench.
+    let out = dir.join("abs");
+    let o = surgbench(&[
+        "model",
+        "master",
+        "--mesh-uri",
+        "file://",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("master.urdf")).unwrap();
+    let abs = std::path::absolute(&out).unwrap();
+    assert!(
+        text.contains(&format!("file://{}/meshes/link4.stl", abs.display())),
+        "{text}"
+    );
+    assert!(models::load_urdf(out.join("master.urdf")).is_ok());
+    // package://NAME/: the output folder is the package root.
+    let out = dir.join("pkg");
+    let o = surgbench(&[
+        "model",
+        "handheld",
+        "--mesh-uri",
+        "package://my_robot/",
+        "--ball-joints",
+        "revolute",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("handheld.urdf")).unwrap();
+    assert!(text.contains("filename=\"package://my_robot/meshes/base.stl\""));
+    assert!(text.contains("<surgbench:ball name=\"platform_joint\""));
+    // MJCF.
+    let out = dir.join("mjcf");
+    let o = surgbench(&[
+        "model",
+        "handheld",
+        "--format",
+        "mjcf",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("handheld.xml")).unwrap();
+    assert_eq!(text.matches("<connect ").count(), 5);
+    assert!(out.join("meshes/base.stl").is_file());
+
+    // Bad values: exit 2, nothing written.
+    let bad = dir.join("bad");
+    for args in [
+        vec!["model", "handheld", "--format", "sdf"],
+        vec!["model", "master", "--mesh-uri", "http://example.org/"],
+        vec!["model", "master", "--mesh-uri", "package://My-Robot/"],
+        vec!["model", "master", "--mesh-uri", "package://"],
+        vec!["model", "handheld", "--ball-joints", "gimbal"],
+        vec![
+            "model",
+            "handheld",
+            "--format",
+            "mjcf",
+            "--mesh-uri",
+            "file://",
+        ],
+        vec!["model", "ros2", "--name", "Bad-Name"],
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out", bad.to_str().unwrap()]);
+        let o = surgbench(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--format")
+                || err.contains("--mesh-uri")
+                || err.contains("--ball-joints")
+                || err.contains("package name"),
+            "{args:?}: {err}"
+        );
+        assert!(!bad.exists(), "{args:?} wrote a file");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -301,6 +301,7 @@
     <origin xyz="0.038637033 -0.03 0.010352762" rpy="1.570796327 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.094395102" upper="-0.523598776" effort="0" velocity="10"/>
+    <mimic joint="j2" multiplier="1" offset="0"/>
   </joint>
 
   <!-- passive: the elbow plate keeps link1's orientation (= -j2) -->
@@ -310,6 +311,7 @@
     <origin xyz="0.26608 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="0.523598776" upper="2.094395102" effort="0" velocity="10"/>
+    <mimic joint="j2" multiplier="-1" offset="0"/>
   </joint>
 
   <!-- passive: bar_b stays parallel to link3 (= j2 + j3) -->

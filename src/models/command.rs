@@ -3,12 +3,14 @@
 use super::bone::write_bone_block;
 use super::files::ModelError;
 use super::handheld::write_handheld_model;
+use super::interop::{self, BallJoints, Format, MeshUri, ROS_PACKAGE};
 use super::master::write_master_model;
 use crate::output::UserError;
 use clap::{Args, Subcommand};
 use controller::handheld::HandheldGeometry;
 use controller::master::MasterGeometry;
 use std::path::PathBuf;
+use std::str::FromStr;
 
 /// The models `surgbench model` writes. Defaults are the committed files' geometries.
 #[derive(Subcommand, Debug)]
@@ -21,6 +23,80 @@ pub enum ModelCommand {
     Master(MasterModelArgs),
     /// The bone test block mesh (default 40 × 20 × 15 mm, top face at z = 0).
     Bone(BoneModelArgs),
+    /// A ROS 2 package (ament_cmake, no launch files) of both robots at the shipped geometry:
+    /// package.xml, CMakeLists.txt, urdf/ (meshes as package://NAME/…, H's ball joints as
+    /// revolute triples), meshes/, srdf/ (home pose, disabled collision pairs), mjcf/.
+    Ros2(Ros2Args),
+    /// Random configurations of a robot at the shipped geometry with the bench's closed-form
+    /// kinematics of each, as JSON on standard output (what `tests/interop` checks the other
+    /// tools' forward kinematics against).
+    FkSamples(FkSamplesArgs),
+}
+
+/// What every robot model command shares: the file format and the URDF's options.
+#[derive(Args, Debug)]
+pub struct FormatArgs {
+    /// File format: urdf (with the surgbench extension) or mjcf (MuJoCo).
+    #[arg(long, value_enum, default_value_t = Format::Urdf)]
+    format: Format,
+    /// How the URDF names its meshes: relative (to the URDF's folder), package://NAME/ (the
+    /// output folder is the package's root) or file:// (absolute paths). URDF only.
+    #[arg(long, default_value = "relative")]
+    mesh_uri: MeshUri,
+    /// How the URDF writes H's ball joints: floating (+ surgbench:spherical, the bench's
+    /// form) or revolute (three revolute joints each, which tree tools read). URDF only.
+    #[arg(long, value_enum, default_value_t = BallJoints::Floating)]
+    ball_joints: BallJoints,
+}
+
+impl FormatArgs {
+    fn check(&self) -> Result<(), UserError> {
+        if self.format == Format::Mjcf
+            && (self.mesh_uri != MeshUri::Relative || self.ball_joints != BallJoints::Floating)
+        {
+            return Err(UserError::input(
+                "--mesh-uri and --ball-joints apply to --format urdf only (MJCF names its meshes relative to its folder and has ball joints)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The bench's own URDF form (9 decimals, relative meshes, floating balls).
+    fn is_bench_urdf(&self) -> bool {
+        self.format == Format::Urdf
+            && self.mesh_uri == MeshUri::Relative
+            && self.ball_joints == BallJoints::Floating
+    }
+}
+
+/// Arguments of `surgbench model ros2`.
+#[derive(Args, Debug)]
+pub struct Ros2Args {
+    /// Package name (REP 144: lower-case letters, digits, '_').
+    #[arg(long, default_value = ROS_PACKAGE)]
+    name: String,
+    /// Output folder (the package's root).
+    #[arg(long, default_value = "models/ros2/surgbench_description")]
+    out: PathBuf,
+    /// Print the files written as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `surgbench model fk-samples`.
+#[derive(Args, Debug)]
+pub struct FkSamplesArgs {
+    /// handheld or master.
+    robot: String,
+    /// Number of configurations.
+    #[arg(long, default_value_t = 200)]
+    count: usize,
+    /// Seed of the configurations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// H only: one sample at these slider positions (mm) instead of random ones.
+    #[arg(long, num_args = 3, value_names = ["Q1", "Q2", "Q3"], allow_negative_numbers = true)]
+    q_mm: Option<Vec<f64>>,
 }
 
 /// Arguments of `surgbench model handheld`.
@@ -38,6 +114,8 @@ pub struct HandheldModelArgs {
     /// Output folder.
     #[arg(long, default_value = "models/handheld")]
     out: PathBuf,
+    #[command(flatten)]
+    format: FormatArgs,
     /// Print the files written as JSON.
     #[arg(long)]
     json: bool,
@@ -58,6 +136,8 @@ pub struct MasterModelArgs {
     /// Output folder.
     #[arg(long, default_value = "models/master")]
     out: PathBuf,
+    #[command(flatten)]
+    format: FormatArgs,
     /// Print the files written as JSON.
     #[arg(long)]
     json: bool,
@@ -111,20 +191,76 @@ pub fn run(cmd: &ModelCommand) -> Result<(), UserError> {
             let g = HandheldGeometry::from_mm(a.r, a.big_r, a.l);
             g.validate()
                 .map_err(|e| UserError::input(format!("invalid handheld geometry: {e}")))?;
-            let files = write_handheld_model(&a.out, &g).map_err(user_error)?;
+            a.format.check()?;
+            let files = if a.format.is_bench_urdf() {
+                write_handheld_model(&a.out, &g).map_err(user_error)?
+            } else if a.format.format == Format::Mjcf {
+                let f = interop::handheld_mjcf(&g).map_err(user_error)?;
+                interop::write_all(&a.out, &f.files).map_err(user_error)?
+            } else {
+                let f = interop::tool_urdf_files(
+                    "handheld",
+                    || super::handheld::handheld_spec(&g),
+                    &a.out,
+                    &a.format.mesh_uri,
+                    a.format.ball_joints,
+                )
+                .map_err(user_error)?;
+                interop::write_all(&a.out, &f.files).map_err(user_error)?
+            };
             report("handheld", &files, a.json)
         }
         ModelCommand::Master(a) => {
             let g = MasterGeometry::from_mm(a.a2, a.a3, a.a4);
             crate::analysis::master::validate(&g)
                 .map_err(|e| UserError::input(format!("invalid master geometry: {e}")))?;
-            let files = write_master_model(&a.out, &g).map_err(user_error)?;
+            a.format.check()?;
+            let files = if a.format.is_bench_urdf() {
+                write_master_model(&a.out, &g).map_err(user_error)?
+            } else if a.format.format == Format::Mjcf {
+                let f = interop::master_mjcf(&g).map_err(user_error)?;
+                interop::write_all(&a.out, &f.files).map_err(user_error)?
+            } else {
+                let f = interop::tool_urdf_files(
+                    "master",
+                    || super::master::master_spec(&g),
+                    &a.out,
+                    &a.format.mesh_uri,
+                    a.format.ball_joints,
+                )
+                .map_err(user_error)?;
+                interop::write_all(&a.out, &f.files).map_err(user_error)?
+            };
             report("master", &files, a.json)
         }
         ModelCommand::Bone(a) => {
             let size = [a.size_mm[0], a.size_mm[1], a.size_mm[2]].map(|v| v * 1e-3);
             write_bone_block(&a.out, size).map_err(user_error)?;
             report("bone", std::slice::from_ref(&a.out), a.json)
+        }
+        ModelCommand::Ros2(a) => {
+            MeshUri::from_str(&format!("package://{}/", a.name)).map_err(UserError::input)?;
+            let f = interop::ros2_package(
+                &a.name,
+                &HandheldGeometry::paper_optimum(),
+                &MasterGeometry::paper_optimum(),
+            )
+            .map_err(user_error)?;
+            let files = interop::write_all(&a.out, &f.files).map_err(user_error)?;
+            report("ros2", &files, a.json)
+        }
+        ModelCommand::FkSamples(a) => {
+            let text = interop::fk_samples(
+                &a.robot,
+                a.count,
+                a.seed,
+                a.q_mm
+                    .as_ref()
+                    .map(|q| [q[0] * 1e-3, q[1] * 1e-3, q[2] * 1e-3]),
+            )
+            .map_err(UserError::input)?;
+            println!("{text}");
+            Ok(())
         }
     }
 }

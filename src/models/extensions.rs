@@ -160,6 +160,10 @@ impl DesignParameters {
 pub struct UrdfExtensions {
     /// Tree joints (written `type="floating"`) that are ball joints about their origin.
     pub spherical: Vec<String>,
+    /// Ball joints written as three revolute joints (`<surgbench:ball>`): name → the three
+    /// joints, parent side first. [`load_urdf`] merges each back into one floating joint of
+    /// that name, marked spherical.
+    pub balls: Vec<(String, [String; 3])>,
     /// Loop-closing joints.
     pub loop_joints: Vec<LoopJoint>,
     /// Joint couplings.
@@ -188,15 +192,51 @@ pub fn joint_origin(joint: &urdf_rs::Joint) -> Isometry3<f64> {
 }
 
 /// The path a mesh filename of `urdf_path` resolves to: relative names against the URDF's
-/// folder, `file://` stripped. `package://` names are not resolved (returned as written).
+/// folder, `file://` stripped, `package://NAME/rest` against the folder of NAME: the nearest
+/// folder above the URDF whose `package.xml` names NAME (a package in a source tree, as
+/// `models/ros2/surgbench_description`), else `share/NAME` under a prefix of
+/// `AMENT_PREFIX_PATH` (an installed ROS 2 package). Unresolved names are returned as written.
 pub fn mesh_path(urdf_path: &Path, filename: &str) -> PathBuf {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        return package_path(urdf_path, rest).unwrap_or_else(|| PathBuf::from(filename));
+    }
     let name = filename.strip_prefix("file://").unwrap_or(filename);
     let p = Path::new(name);
-    if p.is_absolute() || name.starts_with("package://") {
+    if p.is_absolute() {
         p.to_path_buf()
     } else {
         urdf_path.parent().unwrap_or(Path::new(".")).join(p)
     }
+}
+
+fn package_path(urdf_path: &Path, rest: &str) -> Option<PathBuf> {
+    let (package, sub) = rest.split_once('/')?;
+    let names = |dir: &Path| {
+        std::fs::read_to_string(dir.join("package.xml"))
+            .ok()
+            .and_then(|text| {
+                let doc = roxmltree::Document::parse(&text).ok()?;
+                let name = doc
+                    .root_element()
+                    .children()
+                    .find(|n| n.has_tag_name("name"))?
+                    .text()?
+                    .trim()
+                    .to_string();
+                Some(name == package)
+            })
+            .unwrap_or(false)
+    };
+    let start = urdf_path.parent().unwrap_or(Path::new("."));
+    if let Some(dir) = start.ancestors().find(|d| names(d)) {
+        return Some(dir.join(sub));
+    }
+    std::env::var_os("AMENT_PREFIX_PATH").and_then(|v| {
+        std::env::split_paths(&v)
+            .map(|prefix| prefix.join("share").join(package))
+            .find(|d| d.is_dir())
+            .map(|d| d.join(sub))
+    })
 }
 
 /// Poses of every link in the root link's frame. Joints get their position from `positions`
@@ -271,11 +311,12 @@ pub fn load_urdf(path: impl AsRef<Path>) -> Result<(urdf_rs::Robot, UrdfExtensio
         path: path.to_path_buf(),
         source,
     })?;
-    let ext = read_extensions_named(&text, &file)?;
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::Urdf {
+    let mut ext = read_extensions_named(&text, &file)?;
+    let mut robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::Urdf {
         file: file.clone(),
         message: e.to_string(),
     })?;
+    merge_balls(&mut robot, &mut ext, &file)?;
     for link in &robot.links {
         let geoms = link
             .visual
@@ -297,6 +338,88 @@ pub fn load_urdf(path: impl AsRef<Path>) -> Result<(urdf_rs::Robot, UrdfExtensio
         }
     }
     Ok((robot, ext))
+}
+
+/// Merges every `<surgbench:ball>` (three revolute joints through one point, with two
+/// massless links between them) into one floating joint of the ball's name, marked spherical:
+/// the bench's world then builds the same ball joint from either form of the file. The three
+/// joints must form a chain, the second and third with identity origins, their axes
+/// orthogonal; the two links between them must carry no mass, and nothing else may refer to
+/// them.
+fn merge_balls(
+    robot: &mut urdf_rs::Robot,
+    ext: &mut UrdfExtensions,
+    file: &str,
+) -> Result<(), ModelError> {
+    for (name, [a, b, c]) in ext.balls.clone() {
+        let err = |message: String| ModelError::Element {
+            file: file.to_string(),
+            element: format!("<surgbench:ball name=\"{name}\">"),
+            message,
+        };
+        let find = |j: &str| robot.joints.iter().position(|x| x.name == j);
+        let (Some(ia), Some(ib), Some(ic)) = (find(&a), find(&b), find(&c)) else {
+            return Err(err("its joints are not in the file".into()));
+        };
+        let (ja, jb, jc) = (&robot.joints[ia], &robot.joints[ib], &robot.joints[ic]);
+        if ja.child.link != jb.parent.link || jb.child.link != jc.parent.link {
+            return Err(err(format!(
+                "'{a}', '{b}', '{c}' do not form a chain (each joint's child the next one's parent)"
+            )));
+        }
+        for j in [jb, jc] {
+            let o = joint_origin(j);
+            if o.translation.vector.norm() > 1e-12 || o.rotation.angle() > 1e-12 {
+                return Err(err(format!(
+                    "joint '{}' has an origin; the second and third joints of a ball sit at the first one's frame",
+                    j.name
+                )));
+            }
+        }
+        let axes = [ja, jb, jc].map(|j| Vector3::from(j.axis.xyz.0));
+        let orthogonal = axes.iter().all(|x| (x.norm() - 1.0).abs() < 1e-9)
+            && axes[0].dot(&axes[1]).abs() < 1e-9
+            && axes[1].dot(&axes[2]).abs() < 1e-9
+            && axes[0].dot(&axes[2]).abs() < 1e-9;
+        if !orthogonal {
+            return Err(err("the three axes are not orthogonal unit vectors".into()));
+        }
+        let inner = [ja.child.link.clone(), jb.child.link.clone()];
+        for l in &inner {
+            let massless = robot
+                .links
+                .iter()
+                .find(|x| &x.name == l)
+                .is_some_and(|x| x.inertial.mass.value == 0.0);
+            let used = robot
+                .joints
+                .iter()
+                .filter(|j| &j.parent.link == l || &j.child.link == l)
+                .count()
+                != 2
+                || ext
+                    .loop_joints
+                    .iter()
+                    .any(|lj| &lj.parent == l || &lj.child == l);
+            if !massless || used {
+                return Err(err(format!(
+                    "link '{l}' between the ball's joints must be massless and used by those joints only"
+                )));
+            }
+        }
+        let mut merged = ja.clone();
+        merged.name = name.clone();
+        merged.joint_type = urdf_rs::JointType::Floating;
+        merged.child = jc.child.clone();
+        merged.axis = urdf_rs::Axis::default();
+        merged.limit = urdf_rs::JointLimit::default();
+        robot.joints[ia] = merged;
+        robot.joints.retain(|j| j.name != b && j.name != c);
+        robot.links.retain(|l| !inner.contains(&l.name));
+        ext.spherical.push(name);
+    }
+    ext.balls.clear();
+    Ok(())
 }
 
 /// The handheld geometry a file of `surgbench model handheld` was generated for (from its
@@ -567,6 +690,40 @@ pub(crate) fn read_extensions_named(xml: &str, file: &str) -> Result<UrdfExtensi
                     return Err(cx.element_err(n, format!("joint '{j}' is marked spherical twice")));
                 }
                 ext.spherical.push(j);
+            }
+            "ball" => {
+                let name = cx.req(n, "name")?.to_string();
+                if joints.contains_key(name.as_str()) {
+                    return Err(cx.attr_err(
+                        n,
+                        "name",
+                        format!("'{name}' is already a joint name"),
+                    ));
+                }
+                let list: Vec<&str> = cx.req(n, "joints")?.split_whitespace().collect();
+                let [a, b, c] = list[..] else {
+                    return Err(cx.attr_err(n, "joints", "a ball needs exactly three joint names"));
+                };
+                for j in [a, b, c] {
+                    match joints.get(j).map(String::as_str) {
+                        None => {
+                            return Err(cx.attr_err(n, "joints", format!("no joint named '{j}'")))
+                        }
+                        Some("revolute" | "continuous") => {}
+                        Some(t) => {
+                            return Err(cx.attr_err(
+                                n,
+                                "joints",
+                                format!("joint '{j}' has type '{t}'; a ball's joints are revolute"),
+                            ))
+                        }
+                    }
+                }
+                if ext.balls.iter().any(|(m, _)| *m == name) {
+                    return Err(cx.attr_err(n, "name", format!("a second ball named '{name}'")));
+                }
+                ext.balls
+                    .push((name, [a.to_string(), b.to_string(), c.to_string()]));
             }
             "loop_joint" => {
                 let name = cx.req(n, "name")?.to_string();

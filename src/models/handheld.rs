@@ -383,6 +383,7 @@ fn spec(g: &HandheldGeometry, layout: &Layout, unit_header: Option<String>) -> R
                 drive.continuous_force_n(),
                 drive.max_speed_m_s(),
             ]),
+            mimic: None,
         });
         for (k, (side, sign)) in SIDES.into_iter().enumerate() {
             let link = format!("link_{}{side}", i + 1);
@@ -609,7 +610,13 @@ fn spec(g: &HandheldGeometry, layout: &Layout, unit_header: Option<String>) -> R
         links,
         joints,
         extensions: ext,
+        mesh_prefix: String::new(),
     }
+}
+
+/// H's spec at geometry `g` (the nominal layout), for the tools' files.
+pub(crate) fn handheld_spec(g: &HandheldGeometry) -> RobotSpec {
+    spec(g, &Layout::nominal(g), None)
 }
 
 /// The URDF text of H at geometry `g` (deterministic: the same geometry gives the same bytes).

@@ -95,6 +95,29 @@ fn cyl(a: [f64; 3], b: [f64; 3], r: f64) -> Solid {
     Solid::cylinder(Vector3::from(a), Vector3::from(b), r)
 }
 
+/// link4's solids: a bar along x to the wrist, a block at its end reaching the wrist point's
+/// height, the J5 motor on top. With d5 = 0 the block has the bar's cross-section, so the two
+/// are one box: two boxes sharing a face would leave the mesh's edges there with four faces
+/// each (not watertight, issue 14). With d5 ≠ 0 the bar ends at the wrist axis, inside the
+/// block, so no face is shared either.
+fn link4_solids(a4: f64, y5: f64, wrist_top: f64) -> Vec<Solid> {
+    let motor = cyl([a4, wrist_top, 0.0], [a4, wrist_top + 0.030, 0.0], 0.012);
+    if y5 == 0.0 {
+        return vec![
+            aabb([0.0, -0.008, -0.008], [a4 + 0.008, 0.008, 0.008]),
+            motor,
+        ];
+    }
+    vec![
+        aabb([0.0, -0.008, -0.008], [a4, 0.008, 0.008]),
+        aabb(
+            [a4 - 0.008, y5.min(0.0) - 0.008, -0.008],
+            [a4 + 0.008, wrist_top, 0.008],
+        ),
+        motor,
+    ]
+}
+
 fn spec(g: &MasterGeometry) -> RobotSpec {
     let (a2, a3, a4, d5) = (g.a2_m, g.a3_m, g.a4_m, g.d5_m);
     let oa = offset(BAR_A_ANGLE_DEG, BAR_PLANE_OFFSET_M);
@@ -159,14 +182,7 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
                 "wrist base kept level by the double parallelogram, a4 = {} mm, with the J5 motor (D-H frame 4)",
                 mm(a4)
             ),
-            vec![
-                aabb([0.0, -0.008, -0.008], [a4 - 0.008, 0.008, 0.008]),
-                aabb(
-                    [a4 - 0.008, y5.min(0.0) - 0.008, -0.008],
-                    [a4 + 0.008, wrist_top, 0.008],
-                ),
-                cyl([a4, wrist_top, 0.0], [a4, wrist_top + 0.030, 0.0], 0.012),
-            ],
+            link4_solids(a4, y5, wrist_top),
             grey,
         ),
         link(
@@ -327,6 +343,7 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
                 rpy: Vector3::new(al, 0.0, 0.0),
                 axis: Vector3::z(),
                 limit: Some([lo, hi, effort, vel]),
+                mimic: None,
             },
         )
         .collect();
@@ -340,6 +357,7 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
         rpy: Vector3::zeros(),
         axis: Vector3::y(),
         limit: Some([0.0, 20f64.to_radians(), 0.05, 5.0]),
+        mimic: None,
     });
     let passive =
         |name: &str, c: &str, parent: &str, child: &str, xyz, rpy, lo: f64, hi: f64| JointSpec {
@@ -352,6 +370,7 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
             rpy,
             axis: Vector3::z(),
             limit: Some([lo, hi, 0.0, 10.0]),
+            mimic: None,
         };
     // o_a is given in the J2 frame at θ2 = 0, which is RotX(90°) from link1.
     let oa_in_link1 = Vector3::new(oa.x, -oa.z, oa.y);
@@ -375,6 +394,15 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
         -r[1].max,
         -r[1].min,
     ));
+    // The two passive joints that one other joint determines, as URDF mimics (a
+    // joint-state publisher then offers 9 joints, not 11). j4 = -j2 - j3 and
+    // bar_b_joint = j2 + j3 depend on two joints each, which `<mimic>` cannot express: they
+    // stay in `surgbench:coupling` (as do all four, for the bench).
+    for (joint, multiplier) in [("bar_a_joint", 1.0), ("elbow_plate_joint", -1.0)] {
+        if let Some(j) = joints.iter_mut().find(|j| j.name == joint) {
+            j.mimic = Some(("j2".into(), multiplier));
+        }
+    }
     joints.push(passive(
         "bar_b_joint",
         "passive: bar_b stays parallel to link3 (= j2 + j3)",
@@ -452,7 +480,13 @@ fn spec(g: &MasterGeometry) -> RobotSpec {
         links,
         joints,
         extensions: ext,
+        mesh_prefix: String::new(),
     }
+}
+
+/// M's spec at geometry `g`, for the tools' files.
+pub(crate) fn master_spec(g: &MasterGeometry) -> RobotSpec {
+    spec(g)
 }
 
 /// The URDF text of M at geometry `g` (deterministic). Joint values equal the D-H angles θ_N.

@@ -24,6 +24,7 @@ pub mod cache;
 pub mod command;
 mod extensions;
 mod handheld;
+pub mod interop;
 mod master;
 mod solids;
 mod stl;

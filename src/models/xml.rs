@@ -12,12 +12,35 @@ use std::fmt::Write;
 /// `-0`. Rounding moves a point by at most 0.5 nm, far below anything the bench resolves.
 pub(crate) fn num(v: f64) -> String {
     assert!(v.is_finite(), "non-finite value in a generated model");
+    if FULL_PRECISION.with(|p| p.get()) {
+        return exact(if v == 0.0 { 0.0 } else { v });
+    }
     let s = format!("{v:.9}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     match s {
         "-0" | "" => "0".to_string(),
         _ => s.to_string(),
     }
+}
+
+thread_local! {
+    static FULL_PRECISION: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with [`num`] writing every length and angle with the shortest text that reads back
+/// to the same `f64` instead of 9 decimals. The files for other tools (`--mesh-uri`, the ROS 2
+/// package, MJCF) are written so, because their checks compare the tools' forward kinematics
+/// with the bench's closed forms within 1e-6 mm, finer than the 0.5 nm rounding of 9 decimals
+/// summed along a chain. The bench's own files keep 9 decimals.
+pub(crate) fn with_full_precision<T>(f: impl FnOnce() -> T) -> T {
+    struct Reset(bool);
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            FULL_PRECISION.with(|p| p.set(self.0));
+        }
+    }
+    let _reset = Reset(FULL_PRECISION.with(|p| p.replace(true)));
+    f()
 }
 
 /// Three numbers separated by spaces.
@@ -96,6 +119,8 @@ pub(crate) struct JointSpec {
     pub axis: Vector3<f64>,
     /// lower, upper, effort, velocity.
     pub limit: Option<[f64; 4]>,
+    /// `<mimic joint multiplier>`: this joint's position is `multiplier` × that joint's.
+    pub mimic: Option<(String, f64)>,
 }
 
 impl JointSpec {
@@ -118,6 +143,7 @@ impl JointSpec {
             rpy,
             axis: Vector3::z(),
             limit: None,
+            mimic: None,
         }
     }
 
@@ -140,6 +166,9 @@ pub(crate) struct RobotSpec {
     pub joints: Vec<JointSpec>,
     /// Extension elements, already rendered (one element or comment per entry, unindented).
     pub extensions: Vec<String>,
+    /// Written before every mesh path in the file (`""`: relative to the URDF's folder;
+    /// `package://NAME/` or `file:///…/`, see [`MeshUri`](super::interop::MeshUri)).
+    pub mesh_prefix: String,
 }
 
 impl RobotSpec {
@@ -158,7 +187,7 @@ impl RobotSpec {
         );
         for l in &self.links {
             s.push('\n');
-            render_link(&mut s, l);
+            render_link(&mut s, l, &self.mesh_prefix);
         }
         for j in &self.joints {
             s.push('\n');
@@ -178,7 +207,7 @@ impl RobotSpec {
     pub fn meshes(&self) -> Vec<MeshFile> {
         let mut out: Vec<MeshFile> = Vec::new();
         for l in &self.links {
-            if out.iter().any(|m| m.path == l.mesh) {
+            if l.mesh.is_empty() || out.iter().any(|m| m.path == l.mesh) {
                 continue;
             }
             let tris: Vec<_> = l.solids.iter().flat_map(|s| s.triangles()).collect();
@@ -191,7 +220,15 @@ impl RobotSpec {
     }
 }
 
-fn render_link(s: &mut String, l: &LinkSpec) {
+fn render_link(s: &mut String, l: &LinkSpec, mesh_prefix: &str) {
+    if l.solids.is_empty() {
+        // A frame without a body (the intermediate links of a ball joint written as three
+        // revolute joints): no mass, no geometry.
+        let _ = writeln!(s, "  <!-- {} -->", l.comment.replace("--", "- -"));
+        let _ = writeln!(s, "  <link name=\"{}\"/>", attr(&l.name));
+        return;
+    }
+    let mesh = format!("{mesh_prefix}{}", l.mesh);
     let mp = mass_properties(&l.solids, l.mass);
     let i = mp.inertia;
     let _ = writeln!(s, "  <!-- {} -->", l.comment.replace("--", "- -"));
@@ -220,7 +257,7 @@ fn render_link(s: &mut String, l: &LinkSpec) {
     let _ = writeln!(
         s,
         "      <geometry><mesh filename=\"{}\"/></geometry>",
-        attr(&l.mesh)
+        attr(&mesh)
     );
     let _ = writeln!(
         s,
@@ -236,7 +273,7 @@ fn render_link(s: &mut String, l: &LinkSpec) {
     let _ = writeln!(
         s,
         "      <geometry><mesh filename=\"{}\"/></geometry>",
-        attr(&l.mesh)
+        attr(&mesh)
     );
     let _ = writeln!(s, "    </collision>");
     let _ = writeln!(s, "  </link>");
@@ -267,6 +304,14 @@ fn render_joint(s: &mut String, j: &JointSpec) {
             num(hi),
             num(effort),
             num(velocity)
+        );
+    }
+    if let Some((joint, multiplier)) = &j.mimic {
+        let _ = writeln!(
+            s,
+            "    <mimic joint=\"{}\" multiplier=\"{}\" offset=\"0\"/>",
+            attr(joint),
+            num(*multiplier)
         );
     }
     let _ = writeln!(s, "  </joint>");
