@@ -264,6 +264,21 @@ fn frame_pair(
     )
 }
 
+/// Ball rotations as the floating joints' displacements.
+fn as_isometries(
+    balls: &BTreeMap<String, UnitQuaternion<f64>>,
+) -> BTreeMap<String, Isometry3<f64>> {
+    balls
+        .iter()
+        .map(|(k, r)| {
+            (
+                k.clone(),
+                Isometry3::from_parts(Translation3::identity(), *r),
+            )
+        })
+        .collect()
+}
+
 /// Checks H's file against the controller's kinematics at burr position `p` (x = y = 0 and the
 /// sliders at q = 0 is the file's home). Returns the largest loop error.
 fn check_handheld_pose(
@@ -273,30 +288,8 @@ fn check_handheld_pose(
     p: &Vector3<f64>,
 ) -> f64 {
     let q = hk::ik(g, p).unwrap();
-    let dirs = hk::link_directions(g, p).unwrap();
-    let mut positions = BTreeMap::new();
-    let mut floating = BTreeMap::new();
-    let s0 = g.home_link_height();
-    let theta = (g.r_m - g.big_r_m).atan2(s0);
-    let mut q_link1 = UnitQuaternion::identity();
-    for i in 0..3 {
-        positions.insert(format!("slider_{}_joint", i + 1), q[i]);
-        let r_home = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), hk::alpha(i))
-            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), theta);
-        let qrot = UnitQuaternion::rotation_between(&hk::home_link_direction(g, i), &dirs[i])
-            .unwrap_or_else(UnitQuaternion::identity);
-        if i == 0 {
-            q_link1 = qrot;
-        }
-        let d = Isometry3::from_parts(Translation3::identity(), r_home.inverse() * qrot * r_home);
-        for side in ['a', 'b'] {
-            floating.insert(format!("link_{}{side}_joint", i + 1), d);
-        }
-    }
-    floating.insert(
-        "platform_joint".to_string(),
-        Isometry3::from_parts(Translation3::identity(), q_link1.inverse()),
-    );
+    let (positions, balls) = models::interop::handheld_configuration(g, p).unwrap();
+    let floating = as_isometries(&balls);
     let poses = models::link_poses(robot, &positions, &floating);
     // Ball centres against B_i, A_i of the controller crate.
     let half = 0.5 * g.link_spacing_m;
@@ -459,6 +452,22 @@ fn a_missing_mesh_names_the_link_and_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Each case (a broken copy of `text`) fails to load with an error that starts with the file's
+/// path and contains every needle.
+fn assert_load_errors(dir: &Path, text: &str, cases: &[(String, Vec<&str>)]) {
+    for (k, (xml, needles)) in cases.iter().enumerate() {
+        assert_ne!(xml, text, "case {k} did not change the file");
+        let path = dir.join(format!("case{k}.urdf"));
+        std::fs::write(&path, xml).unwrap();
+        let msg = models::load_urdf(&path).unwrap_err().to_string();
+        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+        for n in needles {
+            assert!(msg.contains(n), "case {k}: '{n}' not in: {msg}");
+        }
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn malformed_files_name_the_file_and_the_element() {
     let dir = temp_dir("malformed");
@@ -496,17 +505,7 @@ fn malformed_files_name_the_file_and_the_element() {
             vec!["<origin", "'xyz'", "three finite numbers"],
         ),
     ];
-    for (k, (xml, needles)) in cases.iter().enumerate() {
-        assert_ne!(xml, &text, "case {k} did not change the file");
-        let path = dir.join(format!("case{k}.urdf"));
-        std::fs::write(&path, xml).unwrap();
-        let msg = models::load_urdf(&path).unwrap_err().to_string();
-        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
-        for n in needles {
-            assert!(msg.contains(n), "case {k}: '{n}' not in: {msg}");
-        }
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
+    assert_load_errors(&dir, &text, &cases);
 }
 
 #[test]
@@ -869,5 +868,80 @@ fn format_and_mesh_uri_options() {
         );
         assert!(!bad.exists(), "{args:?} wrote a file");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A broken `<surgbench:ball>` names the file and the element, and says what is wrong.
+#[test]
+fn a_broken_ball_triple_names_the_file_and_the_ball() {
+    let dir = temp_dir("ball");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(
+        repo().join("models/ros2/surgbench_description/urdf/handheld.urdf"),
+    )
+    .unwrap();
+    let ry = "<child link=\"link_1a_joint_ry_link\"/>\n    <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n    <axis xyz=\"0 1 0\"/>";
+    assert!(text.contains(ry));
+    let cases = [
+        (
+            text.replacen(
+                "joints=\"link_1a_joint_rx link_1a_joint_ry",
+                "joints=\"link_1a_joint_rx nope",
+                1,
+            ),
+            vec!["<surgbench:ball", "'joints'", "no joint named 'nope'"],
+        ),
+        (
+            text.replacen(ry, &ry.replace("xyz=\"0 0 0\"", "xyz=\"0 0.001 0\""), 1),
+            vec!["<surgbench:ball name=\"link_1a_joint\">", "has an origin"],
+        ),
+        (
+            text.replacen(
+                ry,
+                &ry.replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"1 0 0\"/>"),
+                1,
+            ),
+            vec!["<surgbench:ball name=\"link_1a_joint\">", "not orthogonal"],
+        ),
+        (
+            text.replacen(
+                "joints=\"link_1a_joint_rx link_1a_joint_ry link_1a_joint_rz\"",
+                "joints=\"link_1a_joint_rx link_1a_joint_rz link_1a_joint_ry\"",
+                1,
+            ),
+            vec![
+                "<surgbench:ball name=\"link_1a_joint\">",
+                "do not form a chain",
+            ],
+        ),
+    ];
+    assert_load_errors(&dir, &text, &cases);
+}
+
+/// The bench runs the ROS 2 package's H (revolute triples, package:// meshes, full-precision
+/// numbers) as the same robot as its own file: the paper's assisted scenario prints the same
+/// metrics, byte for byte.
+#[test]
+fn a_scenario_on_the_ros_package_urdf_prints_the_same_metrics() {
+    let dir = temp_dir("ros-run");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("scenarios/paper_assisted.toml")).unwrap();
+    let abs = text.replace("\"../", &format!("\"{}/", repo().display()));
+    let ros = abs.replace(
+        "models/handheld/handheld.urdf",
+        "models/ros2/surgbench_description/urdf/handheld.urdf",
+    );
+    assert_ne!(abs, ros);
+    let run = |name: &str, scenario: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, scenario).unwrap();
+        let o = surgbench(&["run", path.to_str().unwrap(), "--repeats", "1", "--json"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o.stdout
+    };
+    let a = run("bench.toml", &abs);
+    let b = run("ros.toml", &ros);
+    assert!(!a.is_empty());
+    assert!(a == b, "the two forms of H gave different metrics");
     std::fs::remove_dir_all(&dir).unwrap();
 }

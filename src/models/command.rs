@@ -67,6 +67,29 @@ impl FormatArgs {
             && self.mesh_uri == MeshUri::Relative
             && self.ball_joints == BallJoints::Floating
     }
+
+    /// Writes `robot` under `out` in the form these options ask for: the bench's URDF
+    /// (`bench`), MJCF (`mjcf`), or a URDF for the tools made from `spec`.
+    fn write(
+        &self,
+        robot: &str,
+        out: &std::path::Path,
+        bench: impl FnOnce() -> Result<Vec<PathBuf>, ModelError>,
+        mjcf: impl FnOnce() -> Result<interop::RobotFiles, ModelError>,
+        spec: impl Fn() -> super::xml::RobotSpec,
+    ) -> Result<Vec<PathBuf>, UserError> {
+        self.check()?;
+        if self.is_bench_urdf() {
+            return bench().map_err(user_error);
+        }
+        let files = if self.format == Format::Mjcf {
+            mjcf()
+        } else {
+            interop::tool_urdf_files(robot, spec, out, &self.mesh_uri, self.ball_joints)
+        }
+        .map_err(user_error)?;
+        interop::write_all(out, &files.files).map_err(user_error)
+    }
 }
 
 /// Arguments of `surgbench model ros2`.
@@ -191,46 +214,26 @@ pub fn run(cmd: &ModelCommand) -> Result<(), UserError> {
             let g = HandheldGeometry::from_mm(a.r, a.big_r, a.l);
             g.validate()
                 .map_err(|e| UserError::input(format!("invalid handheld geometry: {e}")))?;
-            a.format.check()?;
-            let files = if a.format.is_bench_urdf() {
-                write_handheld_model(&a.out, &g).map_err(user_error)?
-            } else if a.format.format == Format::Mjcf {
-                let f = interop::handheld_mjcf(&g).map_err(user_error)?;
-                interop::write_all(&a.out, &f.files).map_err(user_error)?
-            } else {
-                let f = interop::tool_urdf_files(
-                    "handheld",
-                    || super::handheld::handheld_spec(&g),
-                    &a.out,
-                    &a.format.mesh_uri,
-                    a.format.ball_joints,
-                )
-                .map_err(user_error)?;
-                interop::write_all(&a.out, &f.files).map_err(user_error)?
-            };
+            let files = a.format.write(
+                "handheld",
+                &a.out,
+                || write_handheld_model(&a.out, &g),
+                || interop::handheld_mjcf(&g),
+                || super::handheld::handheld_spec(&g),
+            )?;
             report("handheld", &files, a.json)
         }
         ModelCommand::Master(a) => {
             let g = MasterGeometry::from_mm(a.a2, a.a3, a.a4);
             crate::analysis::master::validate(&g)
                 .map_err(|e| UserError::input(format!("invalid master geometry: {e}")))?;
-            a.format.check()?;
-            let files = if a.format.is_bench_urdf() {
-                write_master_model(&a.out, &g).map_err(user_error)?
-            } else if a.format.format == Format::Mjcf {
-                let f = interop::master_mjcf(&g).map_err(user_error)?;
-                interop::write_all(&a.out, &f.files).map_err(user_error)?
-            } else {
-                let f = interop::tool_urdf_files(
-                    "master",
-                    || super::master::master_spec(&g),
-                    &a.out,
-                    &a.format.mesh_uri,
-                    a.format.ball_joints,
-                )
-                .map_err(user_error)?;
-                interop::write_all(&a.out, &f.files).map_err(user_error)?
-            };
+            let files = a.format.write(
+                "master",
+                &a.out,
+                || write_master_model(&a.out, &g),
+                || interop::master_mjcf(&g),
+                || super::master::master_spec(&g),
+            )?;
             report("master", &files, a.json)
         }
         ModelCommand::Bone(a) => {

@@ -7,9 +7,9 @@
 //! changed by any of this: the bench loads either form of H (a `<surgbench:ball>` triple is
 //! merged back into one ball joint by [`load_urdf`](super::load_urdf)).
 
-use super::extensions::{joint_origin, link_poses, read_extensions, UrdfExtensions};
+use super::extensions::{link_poses, read_extensions, UrdfExtensions};
 use super::files::{MeshFile, ModelError};
-use super::stl::read_binary_stl;
+use super::stl::{read_binary_stl, Triangle};
 use super::xml::{attr, with_full_precision, JointKind, JointSpec, LinkSpec, RobotSpec};
 use controller::handheld::{self as hk, HandheldGeometry};
 use controller::master::{self as mk, MasterGeometry, JOINT_RANGES};
@@ -201,7 +201,7 @@ pub(crate) struct Parsed {
     pub robot: urdf_rs::Robot,
     pub ext: UrdfExtensions,
     /// link → (mesh path as written, triangles).
-    pub meshes: BTreeMap<String, (String, Vec<[[f64; 3]; 3]>)>,
+    pub meshes: BTreeMap<String, (String, Vec<Triangle>)>,
 }
 
 /// Parses a generated URDF (floating form, relative meshes) and its meshes.
@@ -810,7 +810,8 @@ pub fn ros2_package(
     m: &MasterGeometry,
 ) -> Result<RobotFiles, ModelError> {
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-    let robots: [(&str, &str, Box<dyn Fn() -> RobotSpec>, UnitQuaternion<f64>); 2] = [
+    type SpecFn<'a> = Box<dyn Fn() -> RobotSpec + 'a>;
+    let robots: [(&str, &str, SpecFn, UnitQuaternion<f64>); 2] = [
         (
             "handheld",
             "burr",
@@ -923,7 +924,8 @@ pub fn fk_samples(
     if at.is_some() && robot != "handheld" {
         return Err("--q-mm is for the handheld robot".into());
     }
-    let mut rng = Lcg(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1));
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut samples = Vec::new();
     match robot {
         "handheld" => {
@@ -938,7 +940,7 @@ pub fn fk_samples(
                 let q = match at {
                     Some(q) if q.iter().all(|v| v.is_finite()) => Vector3::from(q),
                     Some(_) => return Err("--q-mm takes three finite numbers".into()),
-                    None => Vector3::from_fn(|_, _| rng.next() * g.stroke_m),
+                    None => Vector3::from_fn(|_, _| rng.random::<f64>() * g.stroke_m),
                 };
                 let fk = hk::fk(&g, &q);
                 let configuration = fk
@@ -973,8 +975,9 @@ pub fn fk_samples(
         "master" => {
             let g = MasterGeometry::paper_optimum();
             for _ in 0..count {
-                let q: [f64; 6] = std::array::from_fn(|k| JOINT_RANGES[k].lerp(rng.next()));
-                let j8 = rng.next() * 20f64.to_radians();
+                let q: [f64; 6] =
+                    std::array::from_fn(|k| JOINT_RANGES[k].lerp(rng.random::<f64>()));
+                let j8 = rng.random::<f64>() * 20f64.to_radians();
                 let frames = mk::dh_frames(&g, &q);
                 let mut positions = BTreeMap::new();
                 for (k, name) in ["j1", "j2", "j3", "j5", "j6", "j7"].iter().enumerate() {
@@ -1015,12 +1018,12 @@ pub fn fk_samples(
     .map_err(|e| e.to_string())
 }
 
+/// Joint positions (joint → m or rad) and ball-joint rotations (joint → rotation in its frame).
+pub type TreeConfiguration = (BTreeMap<String, f64>, BTreeMap<String, UnitQuaternion<f64>>);
+
 /// The tree configuration of H's URDF (nominal geometry) with the burr at `p`: slider
 /// positions and the rotation of every ball joint of the tree (in its joint frame).
-pub fn handheld_configuration(
-    g: &HandheldGeometry,
-    p: &Vector3<f64>,
-) -> Option<(BTreeMap<String, f64>, BTreeMap<String, UnitQuaternion<f64>>)> {
+pub fn handheld_configuration(g: &HandheldGeometry, p: &Vector3<f64>) -> Option<TreeConfiguration> {
     let q = hk::ik(g, p).ok()?;
     let dirs = hk::link_directions(g, p).ok()?;
     let theta = (g.r_m - g.big_r_m).atan2(g.home_link_height());
@@ -1047,24 +1050,6 @@ pub fn handheld_configuration(
     // joint's frame, which is parallel to the base's at home).
     balls.insert("platform_joint".into(), q_link1.inverse());
     Some((positions, balls))
-}
-
-/// The joint origin of a parsed URDF joint (re-exported for the tests of this module).
-#[allow(dead_code)]
-fn origin_of(j: &urdf_rs::Joint) -> Isometry3<f64> {
-    joint_origin(j)
-}
-
-/// Small deterministic generator (the samples must not depend on a crate's version).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 #[cfg(test)]

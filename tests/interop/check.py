@@ -284,11 +284,13 @@ def main():
             )
 
     # --- MJCF: MuJoCo ---
+    # The loop closures and masses each MJCF is checked against: the package's URDFs, written
+    # at full precision like the MJCF (the bench's own round to 9 decimals, 0.5 nm).
     mjcfs = [
-        (models / "handheld" / "handheld.xml", "handheld", models / "handheld" / "handheld.urdf"),
-        (models / "master" / "master.xml", "master", models / "master" / "master.urdf"),
-        (pkg / "mjcf" / "handheld.xml", "handheld", models / "handheld" / "handheld.urdf"),
-        (pkg / "mjcf" / "master.xml", "master", models / "master" / "master.urdf"),
+        (models / "handheld" / "handheld.xml", "handheld", pkg / "urdf" / "handheld.urdf"),
+        (models / "master" / "master.xml", "master", pkg / "urdf" / "master.urdf"),
+        (pkg / "mjcf" / "handheld.xml", "handheld", pkg / "urdf" / "handheld.urdf"),
+        (pkg / "mjcf" / "master.xml", "master", pkg / "urdf" / "master.urdf"),
     ]
     for file, robot, urdf in mjcfs:
         rel = file.relative_to(root)
