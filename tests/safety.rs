@@ -283,6 +283,32 @@ fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() 
     );
 }
 
+/// Seeds 2, 7 and 91 of `sweeps/safety_imu.toml`'s guarded `locked` cell: the IMU's bias jumps
+/// back at the end of the fault (3 s) while the hand moves the base down at about 14 mm/s; the
+/// IMU view is wrong until the next tracker frame and the tracker view lags the hand, both by
+/// about 0.5 mm, and both say the guard's lift holds the burr at the margin. Before the guard
+/// latched its distrust of an IMU that had reset once, these crossed (5, 1 and 1 times, up to
+/// 0.17 mm deep; 8 of 1000 seeds crossed); after its first reset the guard lifts to the
+/// tracker view's lower bound.
+#[test]
+fn a_guard_that_has_seen_its_imu_reset_lifts_to_the_tracker_views_lower_bound() {
+    let mut s = locked_in_the_safety_scenario(true);
+    s.scenario.faults.imu = Some(ImuFault {
+        timing: timing(1.0, 2.0),
+        gyro_bias_dps: 1.0,
+        accel_bias_mg: 50.0,
+    });
+    for seed in [2, 7, 91] {
+        let (_, r) = trace(&s, seed);
+        assert_eq!(r.safety_crossings, 0, "seed {seed}");
+        assert!(
+            r.max_penetration_mm < 0.0,
+            "seed {seed}: {}",
+            r.max_penetration_mm
+        );
+    }
+}
+
 #[test]
 fn bad_fault_and_controller_sections_exit_2_listing_every_problem() {
     let dir = tempfile_dir("bad_faults");

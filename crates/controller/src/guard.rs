@@ -118,6 +118,9 @@ pub struct Guarded {
     clear_since: Option<f64>,
     /// The IMU view's resets so far ([`Estimator::imu_resets`]).
     imu_resets: usize,
+    /// Latched at the IMU view's first reset: from then on the tracker view counts at its
+    /// lower bound when the guard lifts the command ([`vouched_low`]).
+    imu_suspect: bool,
 }
 
 impl Guarded {
@@ -151,6 +154,7 @@ impl Guarded {
             too_deep: false,
             clear_since: None,
             imu_resets: 0,
+            imu_suspect: false,
         }
     }
 
@@ -261,6 +265,20 @@ fn vouched(c: &[f64; 3], tolerance: f64) -> Option<f64> {
     })
 }
 
+/// [`vouched`] with the tracker view at its lower bound: its clearance less `tolerance` (its
+/// prediction's sd times `disagreement_sigmas`). What the guard lifts the command to once its
+/// IMU view has reset (it latches that distrust): an IMU whose bias has jumped once may jump
+/// back, and then its view and the tracker's lagging one can agree while both are half a
+/// millimetre high (`sweeps/safety_imu.toml`, `locked` seed 2: both views held at 0.43 mm of
+/// clearance for 90 ms while the burr crossed). The spindle stop keeps the plain vouched
+/// clearance; always lifting to the lower bound cost `imu_fusion` 0.3 mm of combined error
+/// (README, "Beyond the paper's controller", fix 8).
+fn vouched_low(c: &[f64; 3], tolerance: f64) -> Option<f64> {
+    let v = vouched(c, tolerance)?;
+    let low = c[0] - tolerance;
+    Some(if low.is_nan() { v } else { v.min(low) })
+}
+
 impl Controller for Guarded {
     fn update(&mut self, inputs: &Inputs) -> Outputs {
         let mut out = self.inner.update(inputs);
@@ -327,6 +345,7 @@ impl Controller for Guarded {
             if let Some(n) = resets {
                 if n > self.imu_resets {
                     self.imu_resets = n;
+                    self.imu_suspect = true;
                     self.too_deep = true;
                     self.clear_since = None;
                 }
@@ -353,7 +372,11 @@ impl Controller for Guarded {
                 let low = (0..3)
                     .filter(|&i| !c[i].is_nan())
                     .min_by(|&i, &j| c[i].total_cmp(&c[j]))?;
-                let v = vouched(&c, tolerance)?;
+                let v = if self.imu_suspect {
+                    vouched_low(&c, tolerance)?
+                } else {
+                    vouched(&c, tolerance)?
+                };
                 let lift = views[low].and_then(|e| self.lifted(&e, &b, v));
                 Some((v, lift.unwrap_or(previous)))
             });
