@@ -698,9 +698,9 @@ fn committed_tool_files_are_the_generators_output() {
     );
 }
 
-/// Every committed mesh is a closed surface: welded at its exact vertex coordinates, every
-/// directed edge appears once and its reverse once (no boundary edge, no edge of three or
-/// four faces, consistent orientation). The models README says so.
+/// Every committed mesh is a closed surface (`models::open_edge`: welded at its exact vertex
+/// coordinates, every directed edge appears once and its reverse once: no boundary edge, no
+/// edge of three or four faces, consistent orientation). The models README says so.
 #[test]
 fn every_committed_mesh_is_watertight() {
     let mut meshes: Vec<String> = tree_under(&repo().join("models"))
@@ -712,21 +712,7 @@ fn every_committed_mesh_is_watertight() {
     for rel in meshes {
         let path = repo().join("models").join(&rel);
         let tris = models::read_binary_stl(&std::fs::read(&path).unwrap(), &rel).unwrap();
-        let key = |v: [f64; 3]| v.map(f64::to_bits);
-        let mut edges: BTreeMap<([u64; 3], [u64; 3]), usize> = BTreeMap::new();
-        for t in &tris {
-            for k in 0..3 {
-                *edges.entry((key(t[k]), key(t[(k + 1) % 3]))).or_default() += 1;
-            }
-        }
-        for ((a, b), n) in &edges {
-            assert_eq!(*n, 1, "{rel}: a directed edge used {n} times");
-            assert_eq!(
-                edges.get(&(*b, *a)),
-                Some(&1),
-                "{rel}: an edge without its twin"
-            );
-        }
+        assert_eq!(models::open_edge(&tris), None, "{rel}");
     }
 }
 

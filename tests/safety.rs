@@ -29,6 +29,15 @@ fn timing(onset_s: f64, duration_s: f64) -> Timing {
     }
 }
 
+/// The IMU bias jump of `sweeps/safety_imu.toml`: 50 mg and 1 °/s for 2 s from 1 s.
+fn imu_bias_jump() -> ImuFault {
+    ImuFault {
+        timing: timing(1.0, 2.0),
+        gyro_bias_dps: 1.0,
+        accel_bias_mg: 50.0,
+    }
+}
+
 /// Each measured step's (t, spindle, guard state, delivered command, result).
 type Trace = Vec<(f64, bool, Option<GuardState>, nalgebra::Vector3<f64>)>;
 
@@ -231,11 +240,7 @@ fn a_lost_servo_cycle_holds_the_last_command() {
 #[test]
 fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
     let mut s = guarded(ControllerKind::ImuFusion, 4.0);
-    s.scenario.faults.imu = Some(ImuFault {
-        timing: timing(1.0, 2.0),
-        gyro_bias_dps: 1.0,
-        accel_bias_mg: 50.0,
-    });
+    s.scenario.faults.imu = Some(imu_bias_jump());
     for seed in 1..=3 {
         let (_, r) = trace(&s, seed);
         assert_eq!(r.safety_crossings, 0, "seed {seed}");
@@ -293,11 +298,7 @@ fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() 
 #[test]
 fn a_guard_that_has_seen_its_imu_reset_lifts_to_the_tracker_views_lower_bound() {
     let mut s = locked_in_the_safety_scenario(true);
-    s.scenario.faults.imu = Some(ImuFault {
-        timing: timing(1.0, 2.0),
-        gyro_bias_dps: 1.0,
-        accel_bias_mg: 50.0,
-    });
+    s.scenario.faults.imu = Some(imu_bias_jump());
     for seed in [2, 7, 91] {
         let (_, r) = trace(&s, seed);
         assert_eq!(r.safety_crossings, 0, "seed {seed}");

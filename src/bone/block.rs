@@ -495,6 +495,19 @@ impl Bone {
         }
     }
 
+    /// Every filled voxel whose centre lies inside the closed sphere of `radius_m` about `c`
+    /// (the words of [`Bone::sphere_hits`], bit by bit): its centre (bone frame).
+    fn sphere_voxels(&self, c: &Vector3<f64>, radius_m: f64, mut voxel: impl FnMut(Vector3<f64>)) {
+        self.sphere_hits(c, radius_m, |ix, iy, w, mut hit| {
+            let (x, y) = (self.centres[0][ix], self.centres[1][iy]);
+            while hit != 0 {
+                let l = w * 64 + hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                voxel(Vector3::new(x, y, self.centres[2][l]));
+            }
+        });
+    }
+
     /// Removes every filled voxel whose centre lies inside the closed burr sphere
     /// (`|centre − burr_centre|² ≤ radius²`). Idempotent; a non-finite centre or a radius ≤ 0
     /// removes nothing.
@@ -546,14 +559,9 @@ impl Bone {
         radius_m: f64,
     ) -> (f64, Option<Vector3<f64>>) {
         let (mut n, mut sum) = (0usize, Vector3::zeros());
-        self.sphere_hits(burr_centre_bone, radius_m, |ix, iy, w, mut hit| {
-            let (x, y) = (self.centres[0][ix], self.centres[1][iy]);
-            while hit != 0 {
-                let l = w * 64 + hit.trailing_zeros() as usize;
-                hit &= hit - 1;
-                sum += Vector3::new(x, y, self.centres[2][l]);
-                n += 1;
-            }
+        self.sphere_voxels(burr_centre_bone, radius_m, |centre| {
+            sum += centre;
+            n += 1;
         });
         (n as f64 * self.h.powi(3), (n > 0).then(|| sum / n as f64))
     }
@@ -651,22 +659,17 @@ impl Material for Bone {
         let h = self.h;
         let r = radius_m;
         let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
-        self.sphere_hits(c, r + 2.0 * h, |ix, iy, w, mut hit| {
-            let (dx, dy) = (self.centres[0][ix] - c.x, self.centres[1][iy] - c.y);
-            while hit != 0 {
-                let l = w * 64 + hit.trailing_zeros() as usize;
-                hit &= hit - 1;
-                let d = Vector3::new(dx, dy, self.centres[2][l] - c.z);
-                let rho = d.norm();
-                let cos = d.dot(dir) / rho;
-                if !(rho > r && cos > 0.0) {
-                    continue;
-                }
-                let hat = (1.0 - (rho - r - h).abs() / h).max(0.0);
-                let wt = hat * cos * (r / rho).powi(2);
-                sum_w += wt;
-                sum += d * wt;
+        self.sphere_voxels(c, r + 2.0 * h, |centre| {
+            let d = centre - c;
+            let rho = d.norm();
+            let cos = d.dot(dir) / rho;
+            if !(rho > r && cos > 0.0) {
+                return;
             }
+            let hat = (1.0 - (rho - r - h).abs() / h).max(0.0);
+            let wt = hat * cos * (r / rho).powi(2);
+            sum_w += wt;
+            sum += d * wt;
         });
         let area = sum_w * h * h;
         let n = (sum_w > 0.0).then(|| sum / sum_w).and_then(|m| {

@@ -10,7 +10,6 @@ use clap::{Args, Subcommand};
 use controller::handheld::HandheldGeometry;
 use controller::master::MasterGeometry;
 use std::path::PathBuf;
-use std::str::FromStr;
 
 /// The models `surgbench model` writes. Defaults are the committed files' geometries.
 #[derive(Subcommand, Debug)]
@@ -242,7 +241,7 @@ pub fn run(cmd: &ModelCommand) -> Result<(), UserError> {
             report("bone", std::slice::from_ref(&a.out), a.json)
         }
         ModelCommand::Ros2(a) => {
-            MeshUri::from_str(&format!("package://{}/", a.name)).map_err(UserError::input)?;
+            interop::check_package_name(&a.name).map_err(UserError::input)?;
             let f = interop::ros2_package(
                 &a.name,
                 &HandheldGeometry::paper_optimum(),

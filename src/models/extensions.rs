@@ -176,6 +176,13 @@ pub struct UrdfExtensions {
     pub design: Option<DesignParameters>,
 }
 
+impl UrdfExtensions {
+    /// The drive behind `joint`, if the file records one.
+    pub fn actuator(&self, joint: &str) -> Option<&Actuator> {
+        self.actuators.iter().find(|a| a.joint == joint)
+    }
+}
+
 /// The URDF convention R = Rz(yaw)·Ry(pitch)·Rx(roll) for `rpy = [roll, pitch, yaw]`.
 pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rpy[2])

@@ -169,9 +169,12 @@ struct Home {
 impl Home {
     fn new(g: &HandheldGeometry) -> Self {
         let s0 = g.home_link_height();
-        let theta = (g.r_m - g.big_r_m).atan2(s0);
         let p0 = a_point(g, 0, s0) + n_a(0) * (0.5 * g.link_spacing_m);
-        Home { s0, theta, p0 }
+        Home {
+            s0,
+            theta: home_link_tilt(g),
+            p0,
+        }
     }
 }
 
@@ -270,6 +273,12 @@ impl Layout {
             burr_xyz: b.burr_offset(),
         })
     }
+}
+
+/// The links' tilt at home about their slider's y axis (rad; negative: towards the tool axis):
+/// atan2(r − R, s₀).
+pub(crate) fn home_link_tilt(g: &HandheldGeometry) -> f64 {
+    (g.r_m - g.big_r_m).atan2(g.home_link_height())
 }
 
 /// A_i at home: [r cos α_i, r sin α_i, s₀].

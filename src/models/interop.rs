@@ -10,7 +10,9 @@
 use super::extensions::{link_poses, read_extensions, UrdfExtensions};
 use super::files::{MeshFile, ModelError};
 use super::stl::{read_binary_stl, Triangle};
-use super::xml::{attr, with_full_precision, JointKind, JointSpec, LinkSpec, RobotSpec};
+use super::xml::{
+    attr, spherical_joint_of, with_full_precision, JointKind, JointSpec, LinkSpec, RobotSpec,
+};
 use controller::handheld::{self as hk, HandheldGeometry};
 use controller::master::{self as mk, MasterGeometry, JOINT_RANGES};
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
@@ -41,19 +43,26 @@ impl std::str::FromStr for MeshUri {
                     return Err(format!("'{s}' is not a mesh URI form ({forms})"));
                 };
                 let name = rest.strip_suffix('/').unwrap_or(rest);
-                // REP 144: lower-case letters, digits and underscores, starting with a letter.
-                let ok = name.starts_with(|c: char| c.is_ascii_lowercase())
-                    && name
-                        .chars()
-                        .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
-                if !ok {
-                    return Err(format!(
-                        "'{name}' is not a ROS package name (lower-case letters, digits and '_', starting with a letter; REP 144)"
-                    ));
-                }
+                check_package_name(name)?;
                 Ok(MeshUri::Package(name.to_string()))
             }
         }
+    }
+}
+
+/// A ROS package name as REP 144 has it: lower-case letters, digits and underscores, starting
+/// with a letter.
+pub fn check_package_name(name: &str) -> Result<(), String> {
+    let ok = name.starts_with(|c: char| c.is_ascii_lowercase())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "'{name}' is not a ROS package name (lower-case letters, digits and '_', starting with a letter; REP 144)"
+        ))
     }
 }
 
@@ -104,11 +113,7 @@ pub(crate) fn balls_as_revolutes(spec: &mut RobotSpec) {
     let balls: Vec<String> = spec
         .extensions
         .iter()
-        .filter_map(|e| {
-            e.strip_prefix("<surgbench:spherical joint=\"")
-                .and_then(|r| r.strip_suffix("\"/>"))
-                .map(str::to_string)
-        })
+        .filter_map(|e| spherical_joint_of(e).map(str::to_string))
         .collect();
     let mut joints = Vec::new();
     for j in spec.joints.drain(..) {
@@ -163,15 +168,9 @@ pub(crate) fn balls_as_revolutes(spec: &mut RobotSpec) {
     }
     spec.joints = joints;
     for e in &mut spec.extensions {
-        if let Some(name) = balls.iter().find(|b| {
-            e.strip_prefix("<surgbench:spherical joint=\"")
-                .and_then(|r| r.strip_suffix("\"/>"))
-                == Some(b.as_str())
-        }) {
+        if let Some(name) = spherical_joint_of(e).map(attr) {
             *e = format!(
-                "<surgbench:ball name=\"{}\" joints=\"{n}_rx {n}_ry {n}_rz\"/>",
-                attr(name),
-                n = attr(name)
+                "<surgbench:ball name=\"{name}\" joints=\"{name}_rx {name}_ry {name}_rz\"/>"
             );
         } else if e.starts_with("<!-- ball joints of the tree") {
             *e = "<!-- ball joints of the tree (each written as three revolute joints) -->".into();
@@ -202,6 +201,12 @@ pub(crate) struct Parsed {
     pub ext: UrdfExtensions,
     /// link → (mesh path as written, triangles).
     pub meshes: BTreeMap<String, (String, Vec<Triangle>)>,
+    /// The root link (the one no joint has as its child).
+    pub root: String,
+    /// The home pose ([`home_positions`]).
+    pub home: BTreeMap<String, f64>,
+    /// The link pairs that touch at home ([`touching_pairs`]), excluded from self-collision.
+    pub touching: Vec<(String, String)>,
 }
 
 /// Parses a generated URDF (floating form, relative meshes) and its meshes.
@@ -226,10 +231,22 @@ pub(crate) fn parse(urdf: &str, meshes: &[MeshFile]) -> Result<Parsed, ModelErro
             (filename.clone(), read_binary_stl(&m.bytes, &m.path)?),
         );
     }
+    let children: BTreeSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    let root = robot
+        .links
+        .iter()
+        .find(|l| !children.contains(l.name.as_str()))
+        .map(|l| l.name.clone())
+        .ok_or_else(|| ModelError::Write("the URDF has no root link".into()))?;
+    let home = home_positions(&robot, &ext);
+    let touching = touching_pairs(&robot, &out, &home, TOUCH_MARGIN_M);
     Ok(Parsed {
         robot,
         ext,
         meshes: out,
+        root,
+        home,
+        touching,
     })
 }
 
@@ -264,16 +281,16 @@ pub fn home_positions(robot: &urdf_rs::Robot, ext: &UrdfExtensions) -> BTreeMap<
 /// the parts that touch or overlap by design (every joint's envelopes overlap; H's rods pass
 /// through the platform's disc). The tools' files exclude exactly these pairs from
 /// self-collision; every other pair keeps colliding.
-pub(crate) fn touching_pairs(
-    p: &Parsed,
+fn touching_pairs(
+    robot: &urdf_rs::Robot,
+    meshes: &BTreeMap<String, (String, Vec<Triangle>)>,
     positions: &BTreeMap<String, f64>,
     margin_m: f64,
 ) -> Vec<(String, String)> {
     use parry3d::math::{Pose, Vector};
     use parry3d::shape::ConvexPolyhedron;
-    let poses = link_poses(&p.robot, positions, &BTreeMap::new());
-    let hulls: Vec<(&String, ConvexPolyhedron)> = p
-        .meshes
+    let poses = link_poses(robot, positions, &BTreeMap::new());
+    let hulls: Vec<(&String, ConvexPolyhedron)> = meshes
         .iter()
         .filter_map(|(link, (_, tris))| {
             let pose = poses.get(link)?;
@@ -335,10 +352,8 @@ pub(crate) struct MjcfOptions<'a> {
     pub header: Vec<String>,
     /// Written before each mesh path of the URDF (relative to the MJCF's folder).
     pub mesh_prefix: &'a str,
-    /// The root body's orientation in the world.
+    /// The root body's orientation in the world (its position is the origin).
     pub root_quat: UnitQuaternion<f64>,
-    /// The root body's position in the world.
-    pub root_pos: Vector3<f64>,
 }
 
 /// Integration step of the MJCF files (s): the bench's 1 kHz servo rate (SPEC §3) halved, so
@@ -359,14 +374,7 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
     use urdf_rs::JointType as T;
     let robot = &p.robot;
     let ext = &p.ext;
-    let home = home_positions(robot, ext);
-    let poses = link_poses(robot, &home, &BTreeMap::new());
-    let children: BTreeSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
-    let root = robot
-        .links
-        .iter()
-        .find(|l| !children.contains(l.name.as_str()))
-        .ok_or("the URDF has no root link")?;
+    let poses = link_poses(robot, &p.home, &BTreeMap::new());
     let mut s = String::new();
     let _ = writeln!(s, "<!--");
     for h in &o.header {
@@ -413,11 +421,9 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
         joint: Option<&urdf_rs::Joint>,
         pose: Isometry3<f64>,
         depth: usize,
-        home: &BTreeMap<String, f64>,
         poses: &BTreeMap<String, Isometry3<f64>>,
         mesh_names: &BTreeMap<&str, String>,
     ) -> Result<(), String> {
-        let drive = |joint: &str| p.ext.actuators.iter().find(|a| a.joint == joint);
         let pad = "  ".repeat(depth);
         let l = p
             .robot
@@ -463,7 +469,7 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
         if let Some(j) = joint {
             use urdf_rs::JointType as T;
             let axis = Vector3::from(j.axis.xyz.0);
-            let q = home.get(&j.name).copied().unwrap_or(0.0);
+            let q = p.home.get(&j.name).copied().unwrap_or(0.0);
             match j.joint_type {
                 T::Revolute | T::Prismatic | T::Continuous => {
                     let kind = if j.joint_type == T::Prismatic {
@@ -476,7 +482,9 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
                     } else {
                         format!(" range=\"{} {}\"", f(j.limit.lower), f(j.limit.upper))
                     };
-                    let armature = drive(&j.name)
+                    let armature = p
+                        .ext
+                        .actuator(&j.name)
                         .map(|a| format!(" armature=\"{}\"", f(a.reflected_mass_kg())))
                         .unwrap_or_default();
                     let _ = writeln!(
@@ -506,14 +514,10 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
                 }
             }
         }
-        if let Some(mesh) = l
-            .visual
-            .first()
-            .and_then(|v| match &v.geometry {
-                urdf_rs::Geometry::Mesh { filename, .. } => Some(filename),
-                _ => None,
-            })
-            .and_then(|f| mesh_names.get(f.as_str()))
+        if let Some(mesh) = p
+            .meshes
+            .get(link)
+            .and_then(|(file, _)| mesh_names.get(file.as_str()))
         {
             let rgba = l
                 .visual
@@ -542,7 +546,6 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
                 Some(c),
                 rel,
                 depth + 1,
-                home,
                 poses,
                 mesh_names,
             )?;
@@ -553,23 +556,21 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
     body(
         &mut s,
         p,
-        &root.name,
+        &p.root,
         None,
-        Isometry3::from_parts(o.root_pos.into(), o.root_quat),
+        Isometry3::from_parts(Vector3::zeros().into(), o.root_quat),
         2,
-        &home,
         &poses,
         &mesh_names,
     )?;
     let _ = writeln!(s, "  </worldbody>");
-    let pairs = touching_pairs(p, &home, TOUCH_MARGIN_M);
-    if !pairs.is_empty() {
+    if !p.touching.is_empty() {
         let _ = writeln!(
             s,
             "  <!-- self-collision off for the link pairs whose meshes touch at home (by design: the envelopes overlap at the joints); every other pair collides -->"
         );
         let _ = writeln!(s, "  <contact>");
-        for (a, b) in &pairs {
+        for (a, b) in &p.touching {
             let _ = writeln!(
                 s,
                 "    <exclude body1=\"{}\" body2=\"{}\"/>",
@@ -608,11 +609,10 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
             v3(&a.free_axis)
         );
     }
-    let drive = |joint: &str| ext.actuators.iter().find(|a| a.joint == joint);
     let mut act = Vec::new();
     for j in &robot.joints {
         let name = attr(&j.name);
-        if let Some(a) = drive(&j.name) {
+        if let Some(a) = ext.actuator(&j.name) {
             if j.joint_type == T::Prismatic {
                 act.push(format!(
                     "    <position name=\"{name}_servo\" joint=\"{name}\" kp=\"{}\" kv=\"{}\" ctrlrange=\"{} {}\" forcerange=\"{} {}\"/>",
@@ -649,20 +649,6 @@ pub(crate) fn mjcf(p: &Parsed, o: &MjcfOptions) -> Result<String, String> {
 /// `loadReferenceConfigurations`, read it) and the link pairs that touch at home as
 /// `disable_collisions`.
 pub(crate) fn srdf(p: &Parsed, name: &str, tip: &str) -> String {
-    let home = home_positions(&p.robot, &p.ext);
-    let children: BTreeSet<&str> = p
-        .robot
-        .joints
-        .iter()
-        .map(|j| j.child.link.as_str())
-        .collect();
-    let root = p
-        .robot
-        .links
-        .iter()
-        .find(|l| !children.contains(l.name.as_str()))
-        .map(|l| l.name.clone())
-        .unwrap_or_default();
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>");
     let _ = writeln!(
@@ -674,21 +660,21 @@ pub(crate) fn srdf(p: &Parsed, name: &str, tip: &str) -> String {
     let _ = writeln!(
         s,
         "    <chain base_link=\"{}\" tip_link=\"{}\"/>",
-        attr(&root),
+        attr(&p.root),
         attr(tip)
     );
     let _ = writeln!(s, "  </group>");
     let _ = writeln!(s, "  <group_state name=\"home\" group=\"all\">");
-    for (j, q) in &home {
+    for (j, q) in &p.home {
         let _ = writeln!(s, "    <joint name=\"{}\" value=\"{}\"/>", attr(j), f(*q));
     }
     let _ = writeln!(s, "  </group_state>");
-    for (a, b) in touching_pairs(p, &home, TOUCH_MARGIN_M) {
+    for (a, b) in &p.touching {
         let _ = writeln!(
             s,
             "  <disable_collisions link1=\"{}\" link2=\"{}\" reason=\"Default\"/>",
-            attr(&a),
-            attr(&b)
+            attr(a),
+            attr(b)
         );
     }
     let _ = writeln!(s, "</robot>");
@@ -715,67 +701,73 @@ pub struct RobotFiles {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
-fn mjcf_header(robot: &str, what: &str) -> Vec<String> {
+/// The robot's title in the files' headers.
+fn robot_title(robot: &str) -> &'static str {
+    if robot == "handheld" {
+        "Handheld laminae-grinding robot H"
+    } else {
+        "Master arm M"
+    }
+}
+
+fn mjcf_header(robot: &str) -> Vec<String> {
     vec![
-        format!("{what}: MJCF for MuJoCo, generated from the bench's URDF by the command: surgbench model {robot}, with format mjcf (issue 14). Do not edit: regenerate."),
+        format!("{}: MJCF for MuJoCo, generated from the bench's URDF by the command: surgbench model {robot}, with format mjcf (issue 14). Do not edit: regenerate.", robot_title(robot)),
         "The URDF's tree as bodies at the home pose (joint ref = home), ball joints as ball, the surgbench:loop_joint closures as connect equalities, masses and inertias as in the URDF (the base body is fixed to the world and keeps its mass).".into(),
         format!("Step {} s; SI units.", f(MJCF_TIMESTEP_S)),
     ]
 }
 
-/// The MJCF file of a robot, meshes referenced as `mesh_prefix` + the URDF's relative path.
-pub(crate) fn robot_mjcf(
-    spec: impl Fn() -> RobotSpec,
-    robot: &str,
-    what: &str,
-    mesh_prefix: &str,
-    root_quat: UnitQuaternion<f64>,
-) -> Result<(String, Vec<MeshFile>), ModelError> {
-    let (urdf, meshes) = tool_urdf(&spec, BallJoints::Floating, "");
-    let p = parse(&urdf, &meshes)?;
-    let name = format!("surgbench_{robot}");
-    let text = mjcf(
-        &p,
-        &MjcfOptions {
-            name: &name,
-            header: mjcf_header(robot, what),
-            mesh_prefix,
-            root_quat,
-            root_pos: Vector3::zeros(),
-        },
-    )
-    .map_err(ModelError::Write)?;
-    Ok((text, meshes))
+/// The root body's orientation of `robot` in the MJCF world: H turned 180° about x, so that
+/// the tool points down (−z, along gravity) as it does over the bone; M as its D-H frame 0.
+pub fn mjcf_root(robot: &str) -> UnitQuaternion<f64> {
+    if robot == "handheld" {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+    } else {
+        UnitQuaternion::identity()
+    }
 }
 
-/// The handheld robot's base orientation in the MJCF world: turned 180° about x, so that the
-/// tool points down (−z, along gravity) as it does over the bone.
-pub fn handheld_mjcf_root() -> UnitQuaternion<f64> {
-    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+/// The floating-form URDF of `spec` at full precision with relative meshes, parsed, and its
+/// meshes.
+fn parsed(spec: impl FnOnce() -> RobotSpec) -> Result<(Parsed, Vec<MeshFile>), ModelError> {
+    let (urdf, meshes) = tool_urdf(spec, BallJoints::Floating, "");
+    Ok((parse(&urdf, &meshes)?, meshes))
+}
+
+/// The MJCF text of `robot` (parsed as `p`), meshes referenced as `mesh_prefix` + the URDF's
+/// relative path.
+fn robot_mjcf(p: &Parsed, robot: &str, mesh_prefix: &str) -> Result<String, ModelError> {
+    mjcf(
+        p,
+        &MjcfOptions {
+            name: &format!("surgbench_{robot}"),
+            header: mjcf_header(robot),
+            mesh_prefix,
+            root_quat: mjcf_root(robot),
+        },
+    )
+    .map_err(ModelError::Write)
 }
 
 /// The MJCF files of H at `g`: `handheld.xml` and `meshes/*.stl`.
 pub fn handheld_mjcf(g: &HandheldGeometry) -> Result<RobotFiles, ModelError> {
-    let (text, meshes) = robot_mjcf(
-        || super::handheld::handheld_spec(g),
-        "handheld",
-        "Handheld laminae-grinding robot H",
-        "",
-        handheld_mjcf_root(),
-    )?;
-    Ok(files_of("handheld.xml", text, meshes))
+    let (p, meshes) = parsed(|| super::handheld::handheld_spec(g))?;
+    Ok(files_of(
+        "handheld.xml",
+        robot_mjcf(&p, "handheld", "")?,
+        meshes,
+    ))
 }
 
 /// The MJCF files of M at `g`: `master.xml` and `meshes/*.stl`.
 pub fn master_mjcf(g: &MasterGeometry) -> Result<RobotFiles, ModelError> {
-    let (text, meshes) = robot_mjcf(
-        || super::master::master_spec(g),
-        "master",
-        "Master arm M",
-        "",
-        UnitQuaternion::identity(),
-    )?;
-    Ok(files_of("master.xml", text, meshes))
+    let (p, meshes) = parsed(|| super::master::master_spec(g))?;
+    Ok(files_of(
+        "master.xml",
+        robot_mjcf(&p, "master", "")?,
+        meshes,
+    ))
 }
 
 fn files_of(main: &str, text: String, meshes: Vec<MeshFile>) -> RobotFiles {
@@ -811,21 +803,19 @@ pub fn ros2_package(
 ) -> Result<RobotFiles, ModelError> {
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     type SpecFn<'a> = Box<dyn Fn() -> RobotSpec + 'a>;
-    let robots: [(&str, &str, SpecFn, UnitQuaternion<f64>); 2] = [
+    let robots: [(&str, &str, SpecFn); 2] = [
         (
             "handheld",
             "burr",
             Box::new(|| super::handheld::handheld_spec(h)),
-            handheld_mjcf_root(),
         ),
         (
             "master",
             "link7",
             Box::new(|| super::master::master_spec(m)),
-            UnitQuaternion::identity(),
         ),
     ];
-    for (robot, tip, spec, root) in &robots {
+    for (robot, tip, spec) in &robots {
         let moved = || {
             let mut s = spec();
             for l in &mut s.links {
@@ -836,31 +826,17 @@ pub fn ros2_package(
             s
         };
         let (urdf, meshes) = tool_urdf(moved, BallJoints::Revolute, &format!("package://{name}/"));
-        files.extend(meshes.iter().map(|m| (m.path.clone(), m.bytes.clone())));
+        files.extend(meshes.into_iter().map(|m| (m.path, m.bytes)));
         files.push((format!("urdf/{robot}.urdf"), urdf.into_bytes()));
-        let (plain, plain_meshes) = tool_urdf(moved, BallJoints::Floating, "");
-        let p = parse(&plain, &plain_meshes)?;
+        let (p, _) = parsed(moved)?;
         files.push((
             format!("srdf/{robot}.srdf"),
             srdf(&p, &format!("surgbench_{robot}"), tip).into_bytes(),
         ));
-        let what = if *robot == "handheld" {
-            "Handheld laminae-grinding robot H"
-        } else {
-            "Master arm M"
-        };
-        let text = mjcf(
-            &p,
-            &MjcfOptions {
-                name: &format!("surgbench_{robot}"),
-                header: mjcf_header(robot, what),
-                mesh_prefix: "../",
-                root_quat: *root,
-                root_pos: Vector3::zeros(),
-            },
-        )
-        .map_err(ModelError::Write)?;
-        files.push((format!("mjcf/{robot}.xml"), text.into_bytes()));
+        files.push((
+            format!("mjcf/{robot}.xml"),
+            robot_mjcf(&p, robot, "../")?.into_bytes(),
+        ));
     }
     let version = env!("CARGO_PKG_VERSION");
     files.push((
@@ -955,10 +931,9 @@ pub fn fk_samples(
                 };
                 let mut revolute = BTreeMap::new();
                 for (name, r) in &balls {
-                    let (x, y, z) = r.inverse().euler_angles();
-                    revolute.insert(format!("{name}_rx"), -x);
-                    revolute.insert(format!("{name}_ry"), -y);
-                    revolute.insert(format!("{name}_rz"), -z);
+                    for (axis, angle) in ["rx", "ry", "rz"].iter().zip(revolute_angles(r)) {
+                        revolute.insert(format!("{name}_{axis}"), angle);
+                    }
                 }
                 let quats: BTreeMap<String, [f64; 4]> = balls
                     .iter()
@@ -1018,6 +993,14 @@ pub fn fk_samples(
     .map_err(|e| e.to_string())
 }
 
+/// The angles of a ball joint's revolute form (`NAME_rx`, `NAME_ry`, `NAME_rz`, see
+/// [`balls_as_revolutes`]) that give the rotation `r` = Rx(rx)·Ry(ry)·Rz(rz). nalgebra's Euler
+/// angles are the other order, R = Rz·Ry·Rx: those of r⁻¹ = Rz(−rz)·Ry(−ry)·Rx(−rx), negated.
+pub fn revolute_angles(r: &UnitQuaternion<f64>) -> [f64; 3] {
+    let (x, y, z) = r.inverse().euler_angles();
+    [-x, -y, -z]
+}
+
 /// Joint positions (joint → m or rad) and ball-joint rotations (joint → rotation in its frame).
 pub type TreeConfiguration = (BTreeMap<String, f64>, BTreeMap<String, UnitQuaternion<f64>>);
 
@@ -1026,7 +1009,7 @@ pub type TreeConfiguration = (BTreeMap<String, f64>, BTreeMap<String, UnitQuater
 pub fn handheld_configuration(g: &HandheldGeometry, p: &Vector3<f64>) -> Option<TreeConfiguration> {
     let q = hk::ik(g, p).ok()?;
     let dirs = hk::link_directions(g, p).ok()?;
-    let theta = (g.r_m - g.big_r_m).atan2(g.home_link_height());
+    let theta = super::handheld::home_link_tilt(g);
     let mut positions = BTreeMap::new();
     let mut balls = BTreeMap::new();
     let mut q_link1 = UnitQuaternion::identity();
@@ -1085,10 +1068,10 @@ mod tests {
         );
         let (_, balls) = handheld_configuration(&g, &p).unwrap();
         for r in balls.values() {
-            let (x, y, z) = r.inverse().euler_angles();
-            let back = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -x)
-                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -y)
-                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -z);
+            let [x, y, z] = revolute_angles(r);
+            let back = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), x)
+                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), y)
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), z);
             assert!(back.angle_to(r) < 1e-12);
         }
     }

@@ -43,6 +43,6 @@ pub use handheld::{
     BURR_RADIUS_M, HANDHELD_MASSES, HANDHELD_TOTAL_MASS_KG, SLIDER_DRIVE,
 };
 pub use master::{master_meshes, master_urdf, write_master_model, MASTER_PARALLELOGRAM_OFFSET_M};
-pub use stl::{read_binary_stl, write_binary_stl, Triangle};
+pub use stl::{open_edge, read_binary_stl, write_binary_stl, Triangle};
 mod files;
 pub use files::{MeshFile, ModelError, SURGBENCH_NS};

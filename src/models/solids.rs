@@ -262,7 +262,6 @@ pub(crate) fn mass_properties(solids: &[Solid], mass: f64) -> MassProperties {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use std::collections::HashMap;
 
     /// Volume, centroid and inertia (about the centroid, unit density) of a closed mesh by the
     /// divergence theorem over signed tetrahedra from the origin.
@@ -298,20 +297,8 @@ pub(crate) mod tests {
     /// Every directed edge appears once and its reverse once: a closed, consistently oriented
     /// surface.
     pub(crate) fn assert_closed(tris: &[Triangle]) {
-        let key = |v: [f64; 3]| v.map(|c| (c * 1e9).round() as i64);
-        let mut edges: HashMap<([i64; 3], [i64; 3]), i32> = HashMap::new();
-        for t in tris {
-            for k in 0..3 {
-                *edges.entry((key(t[k]), key(t[(k + 1) % 3]))).or_default() += 1;
-            }
-        }
-        for ((a, b), n) in &edges {
-            assert_eq!(*n, 1, "edge {a:?}→{b:?} used {n} times");
-            assert_eq!(
-                edges.get(&(*b, *a)),
-                Some(&1),
-                "edge {a:?}→{b:?} has no twin"
-            );
+        if let Some(e) = super::super::stl::open_edge(tris) {
+            panic!("{e}");
         }
     }
 

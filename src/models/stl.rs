@@ -53,6 +53,38 @@ fn normal(t: &Triangle) -> [f64; 3] {
     }
 }
 
+/// Why `tris` is not a closed, consistently oriented surface (`None` when it is): welded at
+/// their exact vertex coordinates, every directed edge must appear once and its reverse once.
+/// An edge shared by two solids' coincident faces appears twice in one direction.
+pub fn open_edge(tris: &[Triangle]) -> Option<String> {
+    let from_bits = |k: &[u64; 3]| k.map(f64::from_bits);
+    let key = |v: [f64; 3]| v.map(f64::to_bits);
+    let mut edges: std::collections::BTreeMap<([u64; 3], [u64; 3]), usize> =
+        std::collections::BTreeMap::new();
+    for t in tris {
+        for k in 0..3 {
+            *edges.entry((key(t[k]), key(t[(k + 1) % 3]))).or_default() += 1;
+        }
+    }
+    edges.iter().find_map(|((a, b), n)| {
+        if *n != 1 {
+            Some(format!(
+                "edge {:?}→{:?} used {n} times",
+                from_bits(a),
+                from_bits(b)
+            ))
+        } else if edges.get(&(*b, *a)) != Some(&1) {
+            Some(format!(
+                "edge {:?}→{:?} has no twin",
+                from_bits(a),
+                from_bits(b)
+            ))
+        } else {
+            None
+        }
+    })
+}
+
 /// Decodes a binary STL into its triangles (vertices widened to `f64`; the stored normals are
 /// ignored). `file` names the source in errors.
 pub fn read_binary_stl(bytes: &[u8], file: &str) -> Result<Vec<Triangle>, ModelError> {

@@ -13,7 +13,7 @@ use std::fmt::Write;
 pub(crate) fn num(v: f64) -> String {
     assert!(v.is_finite(), "non-finite value in a generated model");
     if FULL_PRECISION.with(|p| p.get()) {
-        return exact(if v == 0.0 { 0.0 } else { v });
+        return exact(v);
     }
     let s = format!("{v:.9}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
@@ -320,6 +320,12 @@ fn render_joint(s: &mut String, j: &JointSpec) {
 /// `<surgbench:spherical joint="…"/>`.
 pub(crate) fn spherical_elem(joint: &str) -> String {
     format!("<surgbench:spherical joint=\"{}\"/>", attr(joint))
+}
+
+/// The joint a [`spherical_elem`] names (`None` for any other element).
+pub(crate) fn spherical_joint_of(elem: &str) -> Option<&str> {
+    elem.strip_prefix("<surgbench:spherical joint=\"")?
+        .strip_suffix("\"/>")
 }
 
 /// A `<surgbench:loop_joint>` element.

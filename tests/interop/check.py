@@ -89,17 +89,6 @@ def rot_angle(a, b):
     return math.atan2(s, c)
 
 
-def quat_matrix(q):
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 # ---- the tools' forward kinematics: link name -> 4×4 pose in the root link's frame ----
 
 
@@ -247,20 +236,21 @@ def main():
 
     # --- URDFs: Pinocchio and yourdfpy ---
     urdfs = [
-        # (file, robot, bench precision, ball form)
+        # (file, robot whose closed form it is checked against, H's ball form)
         (models / "handheld" / "handheld.urdf", "handheld", "floating"),
         (models / "handheld" / "handheld_geared_6.urdf", None, "floating"),
         (models / "master" / "master.urdf", "master", None),
         (pkg / "urdf" / "handheld.urdf", "handheld", "revolute"),
         (pkg / "urdf" / "master.urdf", "master", None),
     ]
+    loaded = {}
     for file, robot, balls in urdfs:
         rel = file.relative_to(root)
         loops, _ = extension(file)
         n_mesh_links = sum(1 for l in ET.parse(file).getroot().findall("link") if l.find("collision") is not None)
         p = PinFk(file, [file.parent, models / "ros2"])
         check(p.geom.ngeoms == n_mesh_links, f"pinocchio loads {rel}: nq {p.model.nq}, {p.geom.ngeoms} collision meshes")
-        y = YourdfpyFk(file)
+        y = loaded[file] = YourdfpyFk(file)
         nmesh = len(y.u.collision_scene.geometry) if y.u.collision_scene is not None else 0
         check(nmesh == n_mesh_links, f"yourdfpy loads {rel}: {len(y.u.actuated_joint_names)} actuated joints, {nmesh} meshes")
         if robot is None:
@@ -277,7 +267,7 @@ def main():
         inside = bool(np.all(home >= m.lowerPositionLimit - 1e-12) and np.all(home <= m.upperPositionLimit + 1e-12))
         check(inside, f"pinocchio reads the home pose of srdf/{robot}.srdf, inside the limits")
         if robot == "master":
-            y = YourdfpyFk(pkg / "urdf" / "master.urdf")
+            y = loaded[pkg / "urdf" / "master.urdf"]
             check(
                 "bar_a_joint" not in y.u.actuated_joint_names and "elbow_plate_joint" not in y.u.actuated_joint_names,
                 "yourdfpy reads M's <mimic> joints as driven by j2",
