@@ -237,12 +237,10 @@ fn a_lost_servo_cycle_holds_the_last_command() {
     assert_ne!(after, before);
 }
 
-#[test]
-fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
-    let mut s = guarded(ControllerKind::ImuFusion, 4.0);
-    s.scenario.faults.imu = Some(imu_bias_jump());
-    for seed in 1..=3 {
-        let (_, r) = trace(&s, seed);
+/// `s` on each of `seeds`: no crossing, and the burr's lowest point never reaches the boundary.
+fn assert_stays_above_the_boundary(s: &LoadedScenario, seeds: impl IntoIterator<Item = u64>) {
+    for seed in seeds {
+        let (_, r) = trace(s, seed);
         assert_eq!(r.safety_crossings, 0, "seed {seed}");
         assert!(
             r.max_penetration_mm < 0.0,
@@ -250,6 +248,13 @@ fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
             r.max_penetration_mm
         );
     }
+}
+
+#[test]
+fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
+    let mut s = guarded(ControllerKind::ImuFusion, 4.0);
+    s.scenario.faults.imu = Some(imu_bias_jump());
+    assert_stays_above_the_boundary(&s, 1..=3);
 }
 
 /// The safety sweeps' base scenario with the paper's law locked (the robot does not move
@@ -299,15 +304,7 @@ fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() 
 fn a_guard_that_has_seen_its_imu_reset_lifts_to_the_tracker_views_lower_bound() {
     let mut s = locked_in_the_safety_scenario(true);
     s.scenario.faults.imu = Some(imu_bias_jump());
-    for seed in [2, 7, 91] {
-        let (_, r) = trace(&s, seed);
-        assert_eq!(r.safety_crossings, 0, "seed {seed}");
-        assert!(
-            r.max_penetration_mm < 0.0,
-            "seed {seed}: {}",
-            r.max_penetration_mm
-        );
-    }
+    assert_stays_above_the_boundary(&s, [2, 7, 91]);
 }
 
 #[test]
