@@ -400,6 +400,14 @@ fn diag_guard() {
                     (f.base.translation.vector * 1e3).as_slice(),
                     f.control.guard_clearance.map(|c| c.map(|x| x * 1e3))
                 );
+                // The robot's share of the burr's motion: the burr in the base frame, the
+                // sliders and their commands.
+                println!(
+                    "    burr in base {:.3?} mm, sliders {:.3?} mm, commands {:.3?} mm",
+                    ((f.base.inverse() * f.burr).coords * 1e3).as_slice(),
+                    (f.q * 1e3).as_slice(),
+                    (f.q_cmd * 1e3).as_slice()
+                );
                 println!(
                     "    hand target - P_N {:.2?} mm, hand force {:.2?} N",
                     ((f.hand_target - f.p_n) * 1e3).as_slice(),
