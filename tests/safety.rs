@@ -293,18 +293,20 @@ fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() 
     );
 }
 
-/// Seeds 2, 7 and 91 of `sweeps/safety_imu.toml`'s guarded `locked` cell: the IMU's bias jumps
-/// back at the end of the fault (3 s) while the hand moves the base down at about 14 mm/s; the
-/// IMU view is wrong until the next tracker frame and the tracker view lags the hand, both by
-/// about 0.5 mm, and both say the guard's lift holds the burr at the margin. Before the guard
-/// latched its distrust of an IMU that had reset once, these crossed (5, 1 and 1 times, up to
-/// 0.17 mm deep; 8 of 1000 seeds crossed); after its first reset the guard lifts to the
-/// tracker view's lower bound.
+/// Seeds 2, 7, 91 and 209 of `sweeps/safety_imu.toml`'s guarded `locked` cell: the IMU's bias
+/// jumps back at the end of the fault (3 s) while the hand moves the base down at 14–17 mm/s;
+/// the IMU view is wrong until the next tracker frame and the tracker view lags the hand. On
+/// seeds 2, 7 and 91 both were about 0.5 mm high and agreed: before the guard latched its
+/// distrust of an IMU that had reset once, these crossed (5, 1 and 1 times, up to 0.17 mm
+/// deep; 8 of 1000 seeds crossed), and since then it lifts no higher than the tracker view's
+/// lower bound (fix 8). On seed 209 the IMU view was 1.4 mm high and the tracker's 2.5 mm
+/// (a hand reversing between frames): with fix 8 alone it crossed (0.03 mm); now the lift
+/// takes the whole of the views' disagreement off (fix 9).
 #[test]
-fn a_guard_that_has_seen_its_imu_reset_lifts_to_the_tracker_views_lower_bound() {
+fn a_guard_that_has_seen_its_imu_reset_distrusts_it_when_it_lifts() {
     let mut s = locked_in_the_safety_scenario(true);
     s.scenario.faults.imu = Some(imu_bias_jump());
-    assert_stays_above_the_boundary(&s, [2, 7, 91]);
+    assert_stays_above_the_boundary(&s, [2, 7, 91, 209]);
 }
 
 #[test]
