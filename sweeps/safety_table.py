@@ -1,15 +1,16 @@
 #!/usr/bin/env python3
 """The README's safety table from the safety sweeps' result folders.
 
-    python3 sweeps/safety_table.py results/            # every results/safety_*/ found
-    python3 sweeps/safety_table.py results/ --guard true
+    python3 sweeps/safety_table.py results/                  # the guarded cells
+    python3 sweeps/safety_table.py results/ --guard false    # the unguarded ones
 
 Reads each `safety_<class>/` (an unsharded or merged sweep, or the finished shards of one:
-only the cells whose shards have run), and prints one Markdown row per law and one column per fault class: runs with
-a crossing out of the runs, the deepest penetration of those (mm) and the summed time beyond
-the boundary (ms) (with none: how close the closest run came, mm), the sweep's 95 % upper bound of the per-run crossing probability (3/n with
-none, else Clopper–Pearson), the mean time the spindle was stopped (s) and the mean combined error (mm).
-Standard library only.
+only the cells whose shards have run) and prints one Markdown row per law and one column per
+fault class. Each cell: the runs with a crossing out of the runs, with the deepest
+penetration of those (mm) and the summed time beyond the boundary (ms), or with none how
+clear the closest run stayed (mm); the sweep's own 95 % upper bound of the per-run crossing
+probability (from its summary.json); the mean time the spindle was stopped (s) and the mean
+combined error (mm). Standard library only.
 """
 import argparse
 import glob
@@ -19,6 +20,8 @@ import sys
 
 CLASSES = ["occlusion", "latency_spike", "dropped_frames", "encoder", "drive_stall",
            "missed_servo", "imu"]
+HEADERS = ["occlusion", "latency spike", "dropped frames", "encoder", "drive stall",
+           "missed servo", "imu"]
 LAWS = ["locked", "virtual_fixture", "predictive_fixture", "imu_fusion"]
 
 
@@ -58,7 +61,7 @@ def main():
                 cells[(p["controller.kind"], cls)] = (c, ms)
     if not cells:
         sys.exit(f"{a.results}: no runs with guard.enabled = {a.guard}")
-    print("| law | " + " | ".join(CLASSES) + " |")
+    print("| law | " + " | ".join(HEADERS) + " |")
     print("|---|" + "---|" * len(CLASSES))
     for law in LAWS:
         row = []

@@ -266,7 +266,7 @@ fn vouched(c: &[f64; 3], tolerance: f64) -> Option<f64> {
 }
 
 /// What the guard lifts the command to once its IMU view has reset (it latches that distrust):
-/// the lowest view less the whole of its two views' disagreement, and no lower than the
+/// the lowest view less the whole of its two views' disagreement, and no higher than the
 /// tracker view's lower bound (its clearance less `tolerance`, its prediction's sd times
 /// `disagreement_sigmas`). [`vouched`] credits the tracker view's sd to the disagreement
 /// because the IMU view's own error is far smaller while it is right; an IMU whose bias has
@@ -275,8 +275,8 @@ fn vouched(c: &[f64; 3], tolerance: f64) -> Option<f64> {
 /// `locked` seed 2: both held at 0.43 mm of clearance for 90 ms while the burr crossed), or
 /// part while both are wrong by more than the margin (seed 209, 61 ms after the jump back: the
 /// IMU view 1.4 mm high, the tracker's 2.5 mm, a hand reversing at 17 mm/s between frames;
-/// the lowest less the whole disagreement was within 0.3 mm of the truth). The spindle stop keeps
-/// the plain vouched clearance; always lifting to the tracker view's lower bound cost
+/// the lowest less the whole disagreement was within 0.3 mm of the truth). The spindle stop
+/// keeps the plain vouched clearance; always lifting to the tracker view's lower bound cost
 /// `imu_fusion` 0.3 mm of combined error (README, "Beyond the paper's controller", fixes 8
 /// and 9).
 fn vouched_low(c: &[f64; 3], tolerance: f64) -> Option<f64> {
