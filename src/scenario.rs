@@ -276,10 +276,11 @@ pub struct ControllerSection {
     /// first-order low-passes, so the voluntary advance (2 mm/s, below 1 Hz) passes and the
     /// 6–12 Hz tremor does not (eq. 24 alone passes it along the path): at 2 Hz the filter is
     /// −25 dB at 8 Hz for a 0.16 s lag of the advance (0.3 mm along the path, where no error is
-    /// measured). Default 0 = none (eq. 24's projection): on paper_assisted seeds 1–5 with the
-    /// paper's 23.7 mm/s drives 2 Hz lowers imu_fusion's attenuation from 5.4 to 4.0 dB (the
-    /// extra slider motion asks saturated drives for more); with drives three times as fast
-    /// (models/handheld/handheld_geared_6.urdf) it raises it from 7.2 to 11.3 dB (README).
+    /// measured). Default 0 = none (eq. 24's projection): on paper_assisted's 20 seeds of
+    /// sweeps/tremor_drives.toml with the paper's 23.7 mm/s drives 2 Hz lowers imu_fusion's
+    /// attenuation from 5.9 to 2.7 dB (the extra slider motion asks saturated drives for
+    /// more); with drives three times as fast (models/handheld/handheld_geared_6.urdf) and
+    /// `max_rate_mm_s` = 100 it raises it from 7.2 to 12.6 dB (README).
     #[serde(default)]
     pub tremor_cutoff_hz: f64,
 }
@@ -622,7 +623,7 @@ const MAX_RATE: Key = Key::number(
     "50",
     closed(0.1),
     closed(1000.0),
-    "the drives reach 23.7 mm/s; beyond 1 m/s the limit never acts, below 0.1 mm/s the sliders cannot follow a 2 mm/s hand",
+    "above the shipped drives' 23.7 mm/s; keep it above faster drives' top speed (50 throttles the 71 mm/s of handheld_geared_6.urdf: README); beyond 1 m/s the limit never acts, below 0.1 mm/s the sliders cannot follow a 2 mm/s hand",
 );
 const ACCEL_PSD: Key = Key::number(
     "controller.accel_psd",
