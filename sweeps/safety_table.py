@@ -7,10 +7,10 @@
 Reads each `safety_<class>/` (an unsharded or merged sweep, or the finished shards of one:
 only the cells whose shards have run) and prints one Markdown row per law and one column per
 fault class. Each cell: the runs with a crossing out of the runs, with the deepest
-penetration of those (mm) and the summed time beyond the boundary (ms), or with none how
+penetration of those (mm) and their mean time beyond the boundary (s), or with none how
 clear the closest run stayed (mm); the sweep's own 95 % upper bound of the per-run crossing
-probability (from its summary.json); the mean time the spindle was stopped (s) and the mean
-combined error (mm). Standard library only.
+probability (from its summary.json); the mean time the spindle was stopped (s; guarded
+cells only) and the mean combined error (mm). Standard library only.
 """
 import argparse
 import glob
@@ -73,17 +73,19 @@ def main():
             n = c["ok"]
             crossed = [m for m in ms if m["safety_crossings"] > 0]
             deepest = max((m["max_penetration_mm"] for m in crossed), default=None)
-            beyond_ms = 1e3 * sum(m["time_beyond_boundary_s"] for m in ms)
-            stopped = sum(m["spindle_stopped_s"] for m in ms) / n
+            beyond_s = sum(m["time_beyond_boundary_s"] for m in crossed) / max(len(crossed), 1)
+            # Only a guarded run stops its spindle (an unguarded run's JSON has no such key).
+            stopped = [m["spindle_stopped_s"] for m in ms if "spindle_stopped_s" in m]
             combined = sum(m["errors"]["combined_mm"] for m in ms) / n
             cross = f"{c['safety']['runs_with_crossings']}/{n}"
             if deepest is not None:
-                cross += f" ({deepest:.2f} mm, {beyond_ms:.0f} ms)"
+                cross += f" (≤ {deepest:.2f} mm deep, {beyond_s:.2f} s beyond)"
             elif ms:
                 closest = -max(m["max_penetration_mm"] for m in ms)
                 cross += f" (≥ {closest:.2f} mm clear)"
             bound = 100 * c["safety"]["crossing_probability_upper95"]
-            row.append(f"{cross}; ≤ {bound:.2g} %; {stopped:.2f} s; {combined:.2f} mm")
+            stop = f" {sum(stopped) / n:.2f} s;" if stopped else ""
+            row.append(f"{cross}; ≤ {bound:.2g} %;{stop} {combined:.2f} mm")
         print(f"| `{law}` | " + " | ".join(row) + " |")
 
 
