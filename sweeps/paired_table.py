@@ -117,38 +117,34 @@ def main():
             others = tuple(sorted((k, json.dumps(v)) for k, v in p.items()))
             runs.setdefault((others, json.dumps(value)), {})[r["seed"]] = r["metrics"]
     base_key = json.dumps(a.baseline)
-    groups = sorted({o for o, _ in runs})
     heads = [f"{m}: mean difference [95 % CI] (range)" for m in metrics]
     print(f"| {a.axis} | other axes | seeds | " + " | ".join(heads)
           + f" | seeds with {metrics[0]} ≥ {a.at_least:g} more |")
     print("|---|---|---|" + "---|" * len(metrics) + "---|")
     printed = 0
-    for o in groups:
+    for (o, value), cell in sorted(runs.items()):
         base = runs.get((o, base_key))
-        if base is None:
+        if value == base_key or base is None:
             continue
-        for (oo, value), cell in sorted(runs.items()):
-            if oo != o or value == base_key:
-                continue
-            seeds = sorted(set(cell) & set(base))
-            if len(seeds) < 2:
-                continue
-            cols = []
-            reach = 0
-            for i, mp in enumerate(metrics):
-                d = [metric(cell[s], mp) - metric(base[s], mp) for s in seeds]
-                n = len(d)
-                mean = sum(d) / n
-                sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
-                h = t_quantile(0.975, n - 1) * sd / math.sqrt(n)
-                cols.append(f"{mean:+.3f} [{mean - h:+.3f}, {mean + h:+.3f}] "
-                            f"({min(d):+.3f} to {max(d):+.3f})")
-                if i == 0:
-                    reach = sum(x >= a.at_least for x in d)
-            other = ", ".join(f"{k} = {v}" for k, v in o) or "—"
-            print(f"| {json.loads(value)} | {other} | {len(seeds)} | " + " | ".join(cols)
-                  + f" | {reach} / {len(seeds)} |")
-            printed += 1
+        seeds = sorted(set(cell) & set(base))
+        if len(seeds) < 2:
+            continue
+        cols = []
+        reach = 0
+        for i, mp in enumerate(metrics):
+            d = [metric(cell[s], mp) - metric(base[s], mp) for s in seeds]
+            n = len(d)
+            mean = sum(d) / n
+            sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
+            h = t_quantile(0.975, n - 1) * sd / math.sqrt(n)
+            cols.append(f"{mean:+.3f} [{mean - h:+.3f}, {mean + h:+.3f}] "
+                        f"({min(d):+.3f} to {max(d):+.3f})")
+            if i == 0:
+                reach = sum(x >= a.at_least for x in d)
+        other = ", ".join(f"{k} = {v}" for k, v in o) or "—"
+        print(f"| {json.loads(value)} | {other} | {len(seeds)} | " + " | ".join(cols)
+              + f" | {reach} / {len(seeds)} |")
+        printed += 1
     if printed == 0:
         sys.exit(f"{path}: no cell pairs with {a.axis} = {a.baseline} on common seeds")
 

@@ -6,27 +6,22 @@
 mod common;
 
 use rayon::prelude::*;
-use statrs::distribution::{ContinuousCDF, StudentsT};
 use surgbench::run::{self, Model, RunResult};
+use surgbench::sweep::summary::Stat;
+use surgbench::validate::insert;
 
-/// `paper_assisted.toml` with `controller.kind = kind` and the keys of `overrides` set.
-fn variant(
-    kind: &str,
-    overrides: &[(&str, &str, toml::Value)],
-) -> surgbench::scenario::LoadedScenario {
+/// `paper_assisted.toml` with `controller.kind = kind` and the dotted keys of `overrides` set.
+fn variant(kind: &str, overrides: &[(&str, toml::Value)]) -> surgbench::scenario::LoadedScenario {
     let file = common::scenario_path("paper_assisted.toml");
     let text = std::fs::read_to_string(&file).expect("shipped scenario reads");
     let mut doc: toml::Table = toml::from_str(&text).expect("shipped scenario parses");
-    let mut set = |section: &str, key: &str, v: toml::Value| {
-        doc.entry(section)
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            .as_table_mut()
-            .expect("a section")
-            .insert(key.into(), v);
-    };
-    set("controller", "kind", toml::Value::String(kind.into()));
-    for (section, key, v) in overrides {
-        set(section, key, v.clone());
+    insert(
+        &mut doc,
+        "controller.kind",
+        toml::Value::String(kind.into()),
+    );
+    for (key, v) in overrides {
+        insert(&mut doc, key, v.clone());
     }
     surgbench::scenario::parse_table(&file, text, doc).expect("the variant is valid")
 }
@@ -37,17 +32,6 @@ fn runs(s: &surgbench::scenario::LoadedScenario, seeds: &[u64]) -> Vec<RunResult
         .par_iter()
         .map(|&seed| run::run_once(&m, seed).expect("runs"))
         .collect()
-}
-
-/// Mean and 95 % CI half-width (Student's t) of `d`.
-fn mean_ci(d: &[f64]) -> (f64, f64) {
-    let n = d.len() as f64;
-    let mean = d.iter().sum::<f64>() / n;
-    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    let t = StudentsT::new(0.0, 1.0, n - 1.0)
-        .unwrap()
-        .inverse_cdf(0.975);
-    (mean, t * sd / n.sqrt())
 }
 
 /// On the same motors geared 6.33:1 (71 mm/s at the slider, `handheld_geared_6.urdf`), with
@@ -61,12 +45,11 @@ fn imu_fusion_on_drives_fast_enough_for_tremor_attenuates_it_10_db_more_than_the
     let urdf = common::scenario_path("../models/handheld/handheld_geared_6.urdf");
     let fast = [
         (
-            "robot",
-            "urdf",
+            "robot.urdf",
             toml::Value::String(urdf.display().to_string()),
         ),
-        ("controller", "max_rate_mm_s", toml::Value::Float(100.0)),
-        ("controller", "tremor_cutoff_hz", toml::Value::Float(2.0)),
+        ("controller.max_rate_mm_s", toml::Value::Float(100.0)),
+        ("controller.tremor_cutoff_hz", toml::Value::Float(2.0)),
     ];
     let seeds: Vec<u64> = (1..=8).collect();
     let paper = runs(&variant("virtual_fixture", &fast), &seeds);
@@ -85,15 +68,21 @@ fn imu_fusion_on_drives_fast_enough_for_tremor_attenuates_it_10_db_more_than_the
         .zip(&fusion)
         .map(|(p, f)| f.errors.combined_mm - p.errors.combined_mm)
         .collect();
-    let (db, db_h) = mean_ci(&d_db);
-    let (mm, mm_h) = mean_ci(&d_mm);
-    eprintln!("attenuation more: {db:.2} ± {db_h:.2} dB {d_db:.1?}; combined error {mm:.3} ± {mm_h:.3} mm");
-    assert!(
-        db >= 10.0,
-        "imu_fusion attenuates only {db:.2} dB more ({d_db:.1?})"
+    let (db, mm) = (Stat::of(&d_db), Stat::of(&d_mm));
+    let [_, mm_hi] = mm.ci95.expect("8 seeds");
+    eprintln!(
+        "attenuation more: {:.2} dB {:.2?} {d_db:.1?}; combined error {:.3} mm {:.3?}",
+        db.mean, db.ci95, mm.mean, mm.ci95
     );
     assert!(
-        mm + mm_h < 0.0,
-        "combined error difference {mm:.3} ± {mm_h:.3} mm does not exclude zero"
+        db.mean >= 10.0,
+        "imu_fusion attenuates only {:.2} dB more ({d_db:.1?})",
+        db.mean
+    );
+    assert!(
+        mm_hi < 0.0,
+        "combined error difference {:.3} mm {:.3?} does not exclude zero",
+        mm.mean,
+        mm.ci95
     );
 }
