@@ -11,6 +11,10 @@ use serde::{Deserialize, Serialize};
 /// Largest allowed voxel edge, m (the bench's resolution requirement: 0.2 mm).
 pub const MAX_VOXEL_M: f64 = 0.2e-3;
 
+/// How far (m) [`Bone::sphere_hits`]'s half-space pruning keeps beyond the plane: far above
+/// the rounding of millimetre coordinates (about 1e-19 m), far below a voxel.
+const FRONT_SLACK_M: f64 = 1e-9;
+
 /// Integer key of a voxel, `[i, j, l]`: the voxel spans `[key·h, (key+1)·h)` in the bone frame
 /// (the same key as parry's `IVector` grid coordinates).
 pub type VoxelKey = [i32; 3];
@@ -425,10 +429,16 @@ impl Bone {
     /// (padded by one voxel) is intersected with the column's bitset words and only the filled
     /// voxels in it are tested exactly, so a column with nothing filled there costs a square
     /// root and a few integer operations.
+    ///
+    /// With `front = Some(dir)`, only the voxels whose centre `p` may lie in the open
+    /// half-space `(p − c)·dir > 0` are visited: whole columns behind it are skipped and each
+    /// column's `z` range is clipped to it (padded by a voxel), conservatively, so a caller
+    /// that tests `(p − c)·dir > 0` itself sees exactly the voxels it would have without it.
     fn sphere_hits(
         &self,
         c: &Vector3<f64>,
         radius_m: f64,
+        front: Option<&Vector3<f64>>,
         mut hit_word: impl FnMut(usize, usize, usize, u64),
     ) {
         if !(radius_m > 0.0 && radius_m.is_finite() && c.iter().all(|v| v.is_finite())) {
@@ -466,10 +476,24 @@ impl Bone {
                 // Candidate z range from the analytic chord, padded by one voxel each way; the
                 // filled bits in it are then tested exactly.
                 let zr = (r2 - s).sqrt();
+                let (mut z0, mut z1) = (c.z - zr, c.z + zr);
+                if let Some(d) = front {
+                    // Along the chord, (p − c)·dir = a + dz·d.z with |dz| ≤ zr.
+                    let a = dx * d.x + dy * d.y;
+                    if a + d.z.abs() * zr < -FRONT_SLACK_M {
+                        continue;
+                    }
+                    // The chord's part in front, where it crosses the plane (padded below).
+                    if d.z > 0.0 {
+                        z0 = z0.max(c.z - a / d.z - FRONT_SLACK_M);
+                    } else if d.z < 0.0 {
+                        z1 = z1.min(c.z - a / d.z + FRONT_SLACK_M);
+                    }
+                }
                 // (`as usize` truncation of a clamped, non-negative value: `floor` and `ceil`
                 // are library calls on the baseline x86-64 target.)
-                let t0 = (c.z - zr) * inv_h - 0.5 - oz;
-                let t1 = (c.z + zr) * inv_h - 0.5 - oz;
+                let t0 = z0 * inv_h - 0.5 - oz;
+                let t1 = z1 * inv_h - 0.5 - oz;
                 let lo = (t0 - 1.0).clamp(0.0, top) as usize;
                 let hi = (t1 + 2.0).clamp(0.0, top) as usize;
                 let col = ix * ny + iy;
@@ -496,9 +520,16 @@ impl Bone {
     }
 
     /// Every filled voxel whose centre lies inside the closed sphere of `radius_m` about `c`
-    /// (the words of [`Bone::sphere_hits`], bit by bit): its centre (bone frame).
-    fn sphere_voxels(&self, c: &Vector3<f64>, radius_m: f64, mut voxel: impl FnMut(Vector3<f64>)) {
-        self.sphere_hits(c, radius_m, |ix, iy, w, mut hit| {
+    /// (the words of [`Bone::sphere_hits`], bit by bit, `front` pruning as there): its centre
+    /// (bone frame).
+    fn sphere_voxels(
+        &self,
+        c: &Vector3<f64>,
+        radius_m: f64,
+        front: Option<&Vector3<f64>>,
+        mut voxel: impl FnMut(Vector3<f64>),
+    ) {
+        self.sphere_hits(c, radius_m, front, |ix, iy, w, mut hit| {
             let (x, y) = (self.centres[0][ix], self.centres[1][iy]);
             while hit != 0 {
                 let l = w * 64 + hit.trailing_zeros() as usize;
@@ -515,7 +546,7 @@ impl Bone {
         let mut out = Cut::default();
         let mut words = std::mem::take(&mut self.scratch);
         words.clear();
-        self.sphere_hits(burr_centre_bone, radius_m, |ix, iy, w, hit| {
+        self.sphere_hits(burr_centre_bone, radius_m, None, |ix, iy, w, hit| {
             words.push((ix, iy, w, hit))
         });
         let ny = self.dims[1];
@@ -559,7 +590,7 @@ impl Bone {
         radius_m: f64,
     ) -> (f64, Option<Vector3<f64>>) {
         let (mut n, mut sum) = (0usize, Vector3::zeros());
-        self.sphere_voxels(burr_centre_bone, radius_m, |centre| {
+        self.sphere_voxels(burr_centre_bone, radius_m, None, |centre| {
             sum += centre;
             n += 1;
         });
@@ -659,10 +690,17 @@ impl Material for Bone {
         let h = self.h;
         let r = radius_m;
         let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
-        self.sphere_voxels(c, r + 2.0 * h, |centre| {
+        self.sphere_voxels(c, r + 2.0 * h, Some(dir), |centre| {
             let d = centre - c;
+            // The rear half-space first, without the square root: d·dir ≤ 0 is exactly
+            // cos ≤ 0 (ρ > 0), and most voxels the sphere holds are behind the burr or in the
+            // groove it left.
+            let along = d.dot(dir);
+            if !(along > 0.0) {
+                return;
+            }
             let rho = d.norm();
-            let cos = d.dot(dir) / rho;
+            let cos = along / rho;
             if !(rho > r && cos > 0.0) {
                 return;
             }
