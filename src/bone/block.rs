@@ -687,10 +687,24 @@ impl Material for Bone {
         radius_m: f64,
         dir: &Vector3<f64>,
     ) -> (f64, Option<Vector3<f64>>) {
+        self.engaged_shell(c, radius_m, dir, true)
+    }
+}
+
+impl Bone {
+    /// [`Material::engaged`], the sphere's voxels visited with the front half-space's pruning
+    /// or (`prune = false`, for the test that it changes nothing) without.
+    pub(super) fn engaged_shell(
+        &self,
+        c: &Vector3<f64>,
+        radius_m: f64,
+        dir: &Vector3<f64>,
+        prune: bool,
+    ) -> (f64, Option<Vector3<f64>>) {
         let h = self.h;
         let r = radius_m;
         let (mut sum_w, mut sum) = (0.0, Vector3::zeros());
-        self.sphere_voxels(c, r + 2.0 * h, Some(dir), |centre| {
+        self.sphere_voxels(c, r + 2.0 * h, prune.then_some(dir), |centre| {
             let d = centre - c;
             // The rear half-space first, without the square root: d·dir ≤ 0 is exactly
             // cos ≤ 0 (ρ > 0), and most voxels the sphere holds are behind the burr or in the

@@ -625,3 +625,47 @@ fn config_validation_names_the_field() {
         assert_eq!(bad.validate().unwrap_err().field(), Some(field));
     }
 }
+
+#[test]
+fn pruning_the_rear_half_space_changes_no_engaged_figure() {
+    // Half the wobbling groove cut, then the engaged shell at points along and beside it, for
+    // directions along the path, across it, vertical, oblique and with d.z at ±0 and tiny:
+    // with and without the half-space pruning the same voxels are summed in the same order,
+    // so every figure is the same to the bit.
+    let mut bone = default_bone();
+    let traj = wobbling();
+    cut_along(&mut bone, &traj[..traj.len() / 2]);
+    let dirs = [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(-1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(0.0, 0.0, -1.0),
+        Vector3::new(1.0, 0.0, -0.0),
+        Vector3::new(1.0, 0.0, 1e-300),
+        Vector3::new(1.0, -1e-12, -1e-9),
+        Vector3::new(0.6, 0.48, -0.64),
+        Vector3::new(-0.36, 0.8, 0.48),
+    ];
+    let mut touching = 0;
+    for (i, p) in traj.iter().enumerate().step_by(97) {
+        for (k, d) in dirs.iter().enumerate() {
+            let c = p + Vector3::new(
+                0.0,
+                0.07 * MM * (k as f64 - 4.0),
+                0.03 * MM * i as f64 / 1e3,
+            );
+            let dir = d.normalize();
+            let pruned = bone.engaged_shell(&c, R, &dir, true);
+            let full = bone.engaged_shell(&c, R, &dir, false);
+            assert_eq!(
+                pruned.0.to_bits(),
+                full.0.to_bits(),
+                "area at {c:?} along {dir:?}"
+            );
+            assert_eq!(pruned.1, full.1, "direction at {c:?} along {dir:?}");
+            touching += usize::from(full.0 > 0.0);
+        }
+    }
+    assert!(touching > 50, "only {touching} of the cases touched bone");
+}
