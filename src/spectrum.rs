@@ -32,6 +32,13 @@ pub fn band_power(x: &[Vector3<f64>], dt: f64, band: [f64; 2]) -> Option<f64> {
     // Least-squares line over i = 0..n: slope from Σ(i − ī)(x − x̄) / Σ(i − ī)².
     let i_mean = (n - 1) as f64 / 2.0;
     let s_ii: f64 = (0..n).map(|i| (i as f64 - i_mean).powi(2)).sum();
+    // The bins' (sin, cos) of w·i, the same for every segment and axis: computed once.
+    let twiddles: Vec<Vec<(f64, f64)>> = (k_lo..=k_hi)
+        .map(|k| {
+            let w = std::f64::consts::TAU * k as f64 / n as f64;
+            (0..n).map(|i| (w * i as f64).sin_cos()).collect()
+        })
+        .collect();
     let mut total = 0.0;
     let mut segments = 0usize;
     let mut seg = vec![0.0; n];
@@ -48,11 +55,9 @@ pub fn band_power(x: &[Vector3<f64>], dt: f64, band: [f64; 2]) -> Option<f64> {
             for i in 0..n {
                 seg[i] = (x[start + i][axis] - mean - slope * (i as f64 - i_mean)) * window[i];
             }
-            for k in k_lo..=k_hi {
-                let w = std::f64::consts::TAU * k as f64 / n as f64;
+            for bin in &twiddles {
                 let (mut re, mut im) = (0.0, 0.0);
-                for (i, v) in seg.iter().enumerate() {
-                    let (s, c) = (w * i as f64).sin_cos();
+                for (v, &(s, c)) in seg.iter().zip(bin) {
                     re += v * c;
                     im -= v * s;
                 }
