@@ -344,10 +344,33 @@ impl Default for ServoSection {
 pub struct PhysicsSection {
     /// Physics step rate (Hz, ≥ 1000).
     pub rate_hz: f64,
-    /// rapier substeps (`num_solver_iterations`).
-    pub substeps: usize,
+    /// Substeps of each physics step: rapier's (`num_solver_iterations`), or the reduced
+    /// chain's sub-steps; `None`: the solver's default ([`PhysicsSection::substeps`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub substeps: Option<usize>,
     /// PGS iterations per substep (`num_internal_pgs_iterations`).
     pub pgs_iterations: usize,
+    /// How the handheld mechanism is integrated: rapier's impulse joints or its own reduced
+    /// coordinates.
+    pub solver: crate::world::Backend,
+}
+
+impl PhysicsSection {
+    /// rapier's default substeps: 8 × 4 PGS keeps every joint within 10 µm through a whole
+    /// grinding run (BENCHMARKS.md, issue 13).
+    pub const RAPIER_SUBSTEPS: usize = 8;
+    /// The reduced chain's default sub-steps: its joints hold exactly at any count; at 2 the
+    /// burr's path keeps within 4.4 µm of 64 sub-steps' through servo moves at up to 90 mm/s
+    /// (tests/reduced_chain.rs; BENCHMARKS.md, issue 13).
+    pub const REDUCED_SUBSTEPS: usize = 2;
+
+    /// The substeps in force: the file's, or the solver's default.
+    pub fn substeps(&self) -> usize {
+        self.substeps.unwrap_or(match self.solver {
+            crate::world::Backend::Rapier => Self::RAPIER_SUBSTEPS,
+            crate::world::Backend::Reduced => Self::REDUCED_SUBSTEPS,
+        })
+    }
 }
 
 impl Default for PhysicsSection {
@@ -357,8 +380,9 @@ impl Default for PhysicsSection {
         // instructions than 16 × 4; 4 × 4 opens the loops to 21 µm. BENCHMARKS.md, issue 13.
         PhysicsSection {
             rate_hz: 1000.0,
-            substeps: 8,
+            substeps: None,
             pgs_iterations: 4,
+            solver: crate::world::Backend::Rapier,
         }
     }
 }
@@ -488,6 +512,7 @@ pub const KEYS: &[Key] = &[
     PHYSICS_RATE,
     SUBSTEPS,
     PGS,
+    SOLVER,
     BONE_MESH,
     VOXEL,
     LAMINA,
@@ -725,10 +750,10 @@ const PHYSICS_RATE: Key = Key::number(
 const SUBSTEPS: Key = Key::integer(
     "physics.substeps",
     "",
-    "8",
+    "8 (rapier), 2 (reduced)",
     1,
     256,
-    "8 keeps every joint within 10 µm (BENCHMARKS.md); solver time grows linearly",
+    "rapier: 8 × 4 PGS keeps every joint within 10 µm; reduced: its joints are exact, and 2 keeps the burr's path within 4.4 µm of 64 sub-steps' (BENCHMARKS.md); time grows linearly",
 );
 const PGS: Key = Key::integer(
     "physics.pgs_iterations",
@@ -736,7 +761,13 @@ const PGS: Key = Key::integer(
     "4",
     1,
     64,
-    "4 per substep (BENCHMARKS.md); solver time grows linearly",
+    "rapier's, 4 per substep (BENCHMARKS.md); time grows linearly; the reduced chain does not iterate",
+);
+const SOLVER: Key = Key::other(
+    "physics.solver",
+    "\"rapier\"",
+    Kind::Choice(&["rapier", "reduced"]),
+    "rapier: the mechanism's 15 impulse joints, iterated substeps × pgs_iterations times a step; reduced: its six coordinates (base and sliders), every joint exact, substeps sub-steps (BENCHMARKS.md, issue 13)",
 );
 const BONE_MESH: Key = Key::other(
     "bone.mesh",
@@ -976,9 +1007,9 @@ impl Scenario {
         p.int(&REPEATS, self.repeats);
         p.num(&DURATION, self.duration_s);
         let ph = &self.physics;
-        let work = self.duration_s * ph.rate_hz * ph.substeps as f64 * ph.pgs_iterations as f64;
+        let work = self.duration_s * ph.rate_hz * ph.substeps() as f64 * ph.pgs_iterations as f64;
         let solver_in_range = PHYSICS_RATE.contains(ph.rate_hz)
-            && SUBSTEPS.contains_integer(ph.substeps as i128)
+            && SUBSTEPS.contains_integer(ph.substeps() as i128)
             && PGS.contains_integer(ph.pgs_iterations as i128);
         p.check(
             DURATION.key,
@@ -986,7 +1017,7 @@ impl Scenario {
                 "{} (× physics.rate_hz {} × {} substeps × {} iterations = {} solver iterations)",
                 number(self.duration_s),
                 number(ph.rate_hz),
-                ph.substeps,
+                ph.substeps(),
                 ph.pgs_iterations,
                 number(work)
             ),
@@ -1019,7 +1050,7 @@ impl Scenario {
         p.num(&SERVO_VELOCITY_GAIN, s.velocity_gain_n_s_m);
         p.int(&SERVO_COUNTS, s.encoder_counts_per_rev);
         p.num(&PHYSICS_RATE, ph.rate_hz);
-        p.int(&SUBSTEPS, ph.substeps as u64);
+        p.int(&SUBSTEPS, ph.substeps() as u64);
         p.int(&PGS, ph.pgs_iterations as u64);
         let b = &self.bone;
         p.num(&VOXEL, b.voxel_mm);

@@ -43,7 +43,7 @@ pub use crate::scenario::{planned_path, task_frame};
 pub use model::{Model, Seeds, POSITIONING_S};
 pub use observe::{
     Frame, JointErrorReport, MasterFrame, Observer, RunResult, Samples, ScenarioResult,
-    TeleopMetrics, Tick, TrackedSummary,
+    TeleopMetrics, Tick, TrackedSummary, Unobserved,
 };
 pub use options::{
     diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,
@@ -56,7 +56,7 @@ use crate::output::UserError;
 
 /// Runs one repetition of `model` with `seed` (a scenario run uses seed, seed + 1, …).
 pub fn run_once(model: &Model, seed: u64) -> Result<RunResult, UserError> {
-    run_observed(model, seed, &RunOptions::default(), &mut |_: &Frame<'_>| {})
+    run_observed(model, seed, &RunOptions::default(), &mut Unobserved)
 }
 
 /// Runs `repeats` repetitions starting at `seed` (in parallel with rayon; the result does not
@@ -82,7 +82,7 @@ pub fn run_scenario(
             };
             match observer {
                 Some(o) => run_observed(model, seed, opts, o),
-                None => run_observed(model, seed, opts, &mut |_: &Frame<'_>| {}),
+                None => run_observed(model, seed, opts, &mut Unobserved),
             }
         })
         .collect();

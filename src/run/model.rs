@@ -254,8 +254,9 @@ impl Model {
         };
         let solver = SolverSettings {
             rate_hz: sc.physics.rate_hz,
-            substeps: sc.physics.substeps,
+            substeps: sc.physics.substeps(),
             pgs_iterations: sc.physics.pgs_iterations,
+            backend: sc.physics.solver,
             ..SolverSettings::default()
         };
         let path = planned_path(s);

@@ -309,6 +309,22 @@ pub trait Observer {
     fn finish(&mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
         result
     }
+    /// Whether it reads the robot's rapier bodies (`frame.world.physics.bodies`, the link
+    /// poses). With `physics.solver = "reduced"` the chain moves the links and the bodies are
+    /// only kept in step with it for an observer that reads them. The default: it does.
+    fn reads_bodies(&self) -> bool {
+        true
+    }
+}
+
+/// An observer that sees nothing (a run for its metrics only).
+pub struct Unobserved;
+
+impl Observer for Unobserved {
+    fn observe(&mut self, _: &Frame<'_>) {}
+    fn reads_bodies(&self) -> bool {
+        false
+    }
 }
 
 impl<F: FnMut(&Frame<'_>)> Observer for F {

@@ -36,6 +36,8 @@ const PROGRESS_EVERY: usize = 250;
 struct Guard {
     /// Name (the first link of the body, by name), body and start position, per world.
     bodies: [Vec<(String, RigidBodyHandle, Vector3<f64>)>; 2],
+    /// The robot base's start position (its rapier bodies may not follow a reduced chain).
+    base_start: Vector3<f64>,
 }
 
 impl Guard {
@@ -65,13 +67,34 @@ impl Guard {
             .unwrap_or_default();
         Guard {
             bodies: [Guard::of(&r.robot, &r.physics.bodies), master],
+            base_start: r.base_pose().translation.vector,
         }
     }
 
     /// What is wrong with the worlds after a step, if anything.
     fn check(&self, plant: &Plant, loop_error: f64) -> Option<String> {
+        if let Some(why) = plant.robot.failure() {
+            return Some(why.to_string());
+        }
+        // A reduced chain whose bodies are not kept in step: it is finite or has failed, and
+        // the rest of it is within the mechanism's reach of its base.
+        let base = plant.robot.base_pose().translation.vector;
+        let far = (base - self.base_start).norm();
+        if !plant.robot.bodies_in_step() && !(far <= MAX_EXCURSION_M) {
+            return Some(format!(
+                "body 'base' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from its start \
+                 (bound {MAX_EXCURSION_M} m)",
+                base.x, base.y, base.z
+            ));
+        }
         let worlds = [
-            ("", Some(&plant.robot.physics.bodies)),
+            (
+                "",
+                plant
+                    .robot
+                    .bodies_in_step()
+                    .then_some(&plant.robot.physics.bodies),
+            ),
             (
                 "master ",
                 plant.master.as_ref().map(|m| &m.world.physics.bodies),
@@ -234,6 +257,7 @@ fn run(
             control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
         }
     }
+    plant.robot.keep_bodies_in_step(observer.reads_bodies());
     let guard = Guard::new(&plant);
     let p_home_base = plant.robot.burr_in_base();
     let mut metrics = Metrics::new(

@@ -2,7 +2,8 @@
 //! closed, the base held by the operator's hand, three slider drives, the 3-RRR+C support, and
 //! a kinematic body carrying the bone block's pose.
 
-use super::{load_parsed, new_world, LoadedRobot, SolverSettings, TreeJoints, Urdf};
+use super::reduced::ReducedChain;
+use super::{load_parsed, new_world, Backend, LoadedRobot, SolverSettings, TreeJoints, Urdf};
 use crate::convert::{point_to_glam, pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::output::UserError;
 use controller::handheld::{self as hk, HandheldGeometry};
@@ -50,6 +51,29 @@ pub struct HandheldWorld {
     deflection: Vector3<f64>,
     /// The bone's surface under a burr that does not spin, once one has touched it.
     surface: Option<BoneSurface>,
+    /// The mechanism in reduced coordinates ([`Backend::Reduced`]): it, not rapier, moves the
+    /// robot's bodies, which then only carry its poses (for the recording and the guard).
+    reduced: Option<Reduced>,
+}
+
+/// The reduced chain with what it needs to keep the rapier bodies in step.
+struct Reduced {
+    chain: ReducedChain,
+    /// The body of each of [`ReducedChain::link_states`]'s links, in its order.
+    bodies: Vec<RigidBodyHandle>,
+    /// The bone's pose (f64: it never goes through rapier's f32) and the next one.
+    bone: Isometry3<f64>,
+    bone_next: Option<Isometry3<f64>>,
+    /// Why the chain could not take the last step, if it could not.
+    failure: Option<String>,
+    /// The filled voxels' centres (bone frame) of the patch a stopped burr rests on, and
+    /// whether one has ever touched.
+    patch: Vec<Vector3<f64>>,
+    patch_half: f64,
+    touched: bool,
+    /// Whether the rapier bodies are moved to the chain's poses at every step (for an
+    /// observer that reads them, e.g. the recorder).
+    sync: bool,
 }
 
 /// The largest force (N) a stopped burr's contact is built to hold without creeping: twice the
@@ -186,7 +210,39 @@ impl HandheldWorld {
                 .build(),
         );
         let total_mass = robot.total_mass_kg;
-        Ok(HandheldWorld {
+        let reduced = match solver.backend {
+            Backend::Rapier => None,
+            Backend::Reduced => {
+                let chain = ReducedChain::new(
+                    &urdf_path.display().to_string(),
+                    &urdf.robot,
+                    &urdf.extensions,
+                    &base_pose,
+                    q_home.x,
+                    &vec_to_na(physics.gravity),
+                    drive,
+                    1.0 / solver.rate_hz,
+                    solver.substeps,
+                )?;
+                let bodies = chain
+                    .link_states()
+                    .iter()
+                    .map(|(name, ..)| robot.link(name))
+                    .collect::<Result<Vec<_>, _>>()?;
+                Some(Reduced {
+                    chain,
+                    bodies,
+                    bone: Isometry3::identity(),
+                    bone_next: None,
+                    failure: None,
+                    patch: Vec::new(),
+                    patch_half: 0.0,
+                    touched: false,
+                    sync: true,
+                })
+            }
+        };
+        let mut world = HandheldWorld {
             physics,
             robot,
             geometry: *geometry,
@@ -201,7 +257,40 @@ impl HandheldWorld {
             total_mass,
             deflection: Vector3::zeros(),
             surface: None,
-        })
+            reduced,
+        };
+        world.sync_bodies();
+        Ok(world)
+    }
+
+    /// The rapier bodies moved to where the reduced chain has the links (no-op with rapier).
+    fn sync_bodies(&mut self) {
+        let Some(r) = &self.reduced else { return };
+        for ((_, pose, v), &b) in r.chain.link_states().iter().zip(&r.bodies) {
+            let body = &mut self.physics.bodies[b];
+            body.set_position(pose_to_glam(pose), false);
+            body.set_linvel(vec_to_glam(v), false);
+        }
+    }
+
+    /// Whether the rapier bodies follow a reduced chain at every step (they do unless told
+    /// otherwise; with rapier they are the mechanism and always do).
+    pub fn keep_bodies_in_step(&mut self, on: bool) {
+        if let Some(r) = &mut self.reduced {
+            r.sync = on;
+        }
+        self.sync_bodies();
+    }
+
+    /// Whether the rapier bodies hold the links' poses now.
+    pub fn bodies_in_step(&self) -> bool {
+        self.reduced.as_ref().is_none_or(|r| r.sync)
+    }
+
+    /// Why the reduced chain could not take the last step (a singular configuration, a
+    /// non-finite state); `None` with rapier or while it steps.
+    pub fn failure(&self) -> Option<&str> {
+        self.reduced.as_ref()?.failure.as_deref()
     }
 
     /// The bone a burr that does not spin rests on for the next step, its ball of radius
@@ -220,6 +309,10 @@ impl HandheldWorld {
         k_n_per_m: f64,
         friction: f64,
     ) {
+        if self.reduced.is_some() {
+            self.rest_on_bone_reduced(patch, offset, normal, ball_radius_m, k_n_per_m, friction);
+            return;
+        }
         if self.surface.is_none() {
             let collider = |radius: f64| {
                 ColliderBuilder::ball(radius as f32)
@@ -290,8 +383,63 @@ impl HandheldWorld {
         )));
     }
 
+    /// [`Self::rest_on_bone`] for the reduced chain: a penalty contact along `normal` whose
+    /// depth is the ball's deepest overlap with the patch's voxels (closest point of each
+    /// voxel's cube), its stiffness `k_n_per_m`, critically damped on the burr point's
+    /// effective mass along the normal, with Coulomb friction `friction`.
+    fn rest_on_bone_reduced(
+        &mut self,
+        patch: Option<Voxels>,
+        offset: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        ball_radius_m: f64,
+        k_n_per_m: f64,
+        friction: f64,
+    ) {
+        let bone = self.bone_pose();
+        let centre = self.rigid_burr_centre();
+        let Some(r) = &mut self.reduced else { return };
+        if let Some(v) = patch {
+            r.patch = v
+                .voxels()
+                .filter(|d| !d.state.is_empty())
+                .map(|d| vec_to_na(d.center))
+                .collect();
+            r.patch_half = 0.5 * v.voxel_size().x as f64;
+        }
+        r.touched = true;
+        let c = (bone.inverse() * centre).coords - offset;
+        let half = Vector3::repeat(r.patch_half);
+        let depth = r
+            .patch
+            .iter()
+            .map(|v| {
+                let closest = c.sup(&(v - half)).inf(&(v + half));
+                ball_radius_m - (c - closest).norm()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        let n_world = bone.rotation * normal;
+        let m = r.chain.effective_mass(&n_world);
+        let damping = if m.is_finite() {
+            2.0 * (k_n_per_m * m).sqrt()
+        } else {
+            0.0
+        };
+        r.chain.set_contact(Some(super::reduced::Contact {
+            normal: n_world,
+            depth,
+            stiffness: k_n_per_m,
+            damping,
+            friction,
+        }));
+    }
+
     /// No bone under the burr (it spins again, or is off the bone).
     pub fn leave_bone(&mut self) {
+        if let Some(r) = &mut self.reduced {
+            r.chain.set_contact(None);
+            return;
+        }
         if let Some(s) = &self.surface {
             self.physics.colliders[s.ball].set_enabled(false);
             self.physics.colliders[s.patch].set_enabled(false);
@@ -301,6 +449,9 @@ impl HandheldWorld {
     /// The force (N, world) the bone ([`Self::rest_on_bone`]) put on the burr
     /// over the last step; `None` when no stopped burr has touched it yet.
     pub fn bone_surface_force(&self) -> Option<Vector3<f64>> {
+        if let Some(r) = &self.reduced {
+            return r.touched.then(|| r.chain.contact_force());
+        }
         let s = self.surface.as_ref()?;
         let Some(pair) = self.physics.contact_pair(s.ball, s.patch) else {
             return Some(Vector3::zeros());
@@ -319,12 +470,18 @@ impl HandheldWorld {
         let base_mass = self.robot.link_masses.get("base").copied().unwrap_or(0.0);
         self.physics.bodies[self.base].set_additional_mass((base_mass + mass_kg) as f32, true);
         self.total_mass += mass_kg;
+        if let Some(r) = &mut self.reduced {
+            r.chain.add_base_mass(mass_kg);
+        }
     }
 
     /// Fixes the base to the world where it is (a fixed mount, e.g. the slave of a
     /// teleoperated setup): the hand no longer moves it.
     pub fn fix_base(&mut self) {
         self.physics.bodies[self.base].set_body_type(RigidBodyType::Fixed, true);
+        if let Some(r) = &mut self.reduced {
+            r.chain.fix_base();
+        }
     }
 
     /// Mass of the whole robot (kg).
@@ -334,16 +491,25 @@ impl HandheldWorld {
 
     /// Pose of the robot base (its paper frame) in the world.
     pub fn base_pose(&self) -> Isometry3<f64> {
-        pose_to_na(self.physics.bodies[self.base].position())
+        match &self.reduced {
+            Some(r) => r.chain.base_pose(),
+            None => pose_to_na(self.physics.bodies[self.base].position()),
+        }
     }
 
     /// Linear velocity of the base (m/s).
     pub fn base_velocity(&self) -> Vector3<f64> {
-        vec_to_na(self.physics.bodies[self.base].linvel())
+        match &self.reduced {
+            Some(r) => r.chain.base_velocity(),
+            None => vec_to_na(self.physics.bodies[self.base].linvel()),
+        }
     }
 
     /// Slider positions q measured in the base frame (m).
     pub fn slider_positions(&self) -> Vector3<f64> {
+        if let Some(r) = &self.reduced {
+            return r.chain.q();
+        }
         let inv = self.base_pose().inverse();
         Vector3::from_fn(|i, _| {
             let p = inv * pose_to_na(self.physics.bodies[self.sliders[i]].position());
@@ -364,6 +530,9 @@ impl HandheldWorld {
 
     /// Burr centre in the world where the rigid mechanism puts it (without its deflection).
     fn rigid_burr_centre(&self) -> Point3<f64> {
+        if let Some(r) = &self.reduced {
+            return Point3::from(r.chain.burr_centre());
+        }
         pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1
     }
 
@@ -381,6 +550,9 @@ impl HandheldWorld {
 
     /// Burr-centre velocity (m/s).
     pub fn burr_velocity(&self) -> Vector3<f64> {
+        if let Some(r) = &self.reduced {
+            return r.chain.burr_velocity();
+        }
         let b = &self.physics.bodies[self.burr.0];
         vec_to_na(b.velocity_at_point(vec_to_glam(&self.burr_centre().coords)))
     }
@@ -392,6 +564,9 @@ impl HandheldWorld {
 
     /// Largest loop-closure error (m).
     pub fn loop_error(&self) -> f64 {
+        if let Some(r) = &self.reduced {
+            return r.chain.residual();
+        }
         self.robot.loop_error(&self.physics.bodies)
     }
 
@@ -400,11 +575,16 @@ impl HandheldWorld {
     /// `loop_error` is this step's [`HandheldWorld::loop_error`], which every caller has
     /// already computed.
     pub fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
-        let bodies = &self.physics.bodies;
         let mut e = super::JointErrors {
             loops_m: loop_error,
             ..Default::default()
         };
+        if self.reduced.is_some() {
+            // The tree joints and the support hold by construction in reduced coordinates;
+            // the loops to the FK's tolerance, which `loop_error` measures.
+            return e;
+        }
+        let bodies = &self.physics.bodies;
         for (h, j) in self.physics.impulse_joints.iter() {
             if self.robot.closures.iter().any(|c| c.joint == h) {
                 continue;
@@ -424,6 +604,10 @@ impl HandheldWorld {
     /// its command within its speed and acceleration limits.
     pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
         let v = self.drives.realise(v_cmd, dt);
+        if let Some(r) = &mut self.reduced {
+            r.chain.set_drive_targets(&v);
+            return;
+        }
         let gain = self.drives.params.velocity_gain_n_s_m as f32;
         for (i, &j) in self.slider_joints.iter().enumerate() {
             if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
@@ -436,6 +620,10 @@ impl HandheldWorld {
 
     /// Replaces the external force on the base (the hand's force), N.
     pub fn set_base_force(&mut self, f: &Vector3<f64>) {
+        if let Some(r) = &mut self.reduced {
+            r.chain.set_base_force(f);
+            return;
+        }
         let b = &mut self.physics.bodies[self.base];
         b.reset_forces(true);
         b.add_force(vec_to_glam(f), true);
@@ -444,6 +632,10 @@ impl HandheldWorld {
     /// Replaces the external force on the burr (the cutting force), N, applied at its centre
     /// (on the body carrying the burr, so it also gives that body the force's moment).
     pub fn set_burr_force(&mut self, f: &Vector3<f64>) {
+        if let Some(r) = &mut self.reduced {
+            r.chain.set_burr_force(f);
+            return;
+        }
         let p = self.burr_centre();
         let b = &mut self.physics.bodies[self.burr.0];
         b.reset_forces(true);
@@ -453,16 +645,38 @@ impl HandheldWorld {
 
     /// Pose of the bone's kinematic body now.
     pub fn bone_pose(&self) -> Isometry3<f64> {
+        if let Some(r) = &self.reduced {
+            return r.bone;
+        }
         pose_to_na(self.physics.bodies[self.bone].position())
     }
 
     /// Moves the bone's kinematic body to `pose` at the end of the next step.
     pub fn set_bone_pose(&mut self, pose: &Isometry3<f64>) {
+        if let Some(r) = &mut self.reduced {
+            r.bone_next = Some(*pose);
+            return;
+        }
         self.physics.bodies[self.bone].set_next_kinematic_position(pose_to_glam(pose));
     }
 
     /// Advances the world by one step.
     pub fn step(&mut self) {
-        self.physics.step();
+        let Some(r) = &mut self.reduced else {
+            self.physics.step();
+            return;
+        };
+        if r.failure.is_none() {
+            if let Err(e) = r.chain.step() {
+                r.failure = Some(e);
+            }
+        }
+        if let Some(b) = r.bone_next.take() {
+            r.bone = b;
+            self.physics.bodies[self.bone].set_position(pose_to_glam(&b), false);
+        }
+        if r.sync {
+            self.sync_bodies();
+        }
     }
 }

@@ -95,6 +95,7 @@ impl MasterWorld {
             substeps: 2,
             pgs_iterations: 32,
             length_unit_m: 1e-3,
+            backend: super::Backend::Rapier,
         }
     }
 

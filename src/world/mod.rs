@@ -12,6 +12,7 @@
 
 pub mod handheld;
 pub mod master;
+pub mod reduced;
 
 use crate::convert::{pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::models::{self, LoopJointKind, UrdfExtensions};
@@ -34,6 +35,22 @@ pub struct SolverSettings {
     /// `length_unit` (m): the scale of the scene, which sets the allowed linear error and
     /// prediction distances (RAPIER_NOTES: the defaults are far too large for mm geometry).
     pub length_unit_m: f64,
+    /// How the handheld robot's mechanism is integrated.
+    pub backend: Backend,
+}
+
+/// How the handheld robot's closed chain is integrated (`physics.solver`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// rapier's impulse joints: 15 joints (5 loop closures, 3 sliders, 6 ball joints, the
+    /// support) iterated `substeps` × `pgs_iterations` times a step.
+    #[default]
+    Rapier,
+    /// The chain in its own coordinates ([`reduced::ReducedChain`]): the base's translation and
+    /// the three sliders, Kane's equations, the joints exact; `substeps` sub-steps, no
+    /// iterations.
+    Reduced,
 }
 
 impl Default for SolverSettings {
@@ -43,6 +60,7 @@ impl Default for SolverSettings {
             substeps: 16,
             pgs_iterations: 4,
             length_unit_m: 1e-3,
+            backend: Backend::Rapier,
         }
     }
 }

@@ -1,0 +1,234 @@
+//! The handheld mechanism in reduced coordinates (`physics.solver = "reduced"`): the same FK as
+//! the closed form, the same statics as the potential energy, the same motion as rapier's.
+
+mod common;
+
+use controller::fixture::SliderServo;
+use nalgebra::{Point3, Vector3};
+use std::path::Path;
+use surgbench::world::handheld::{DriveParams, HandheldWorld};
+use surgbench::world::{Backend, SolverSettings};
+
+fn urdf() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("models/handheld/handheld.urdf")
+}
+
+/// The shipped robot's world with `backend`, its burr at home at `burr`, and its drive.
+fn world(burr: Point3<f64>, backend: Backend) -> (HandheldWorld, DriveParams) {
+    let path = urdf();
+    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
+    let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
+    let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
+    let solver = SolverSettings {
+        backend,
+        substeps: 8,
+        ..SolverSettings::default()
+    };
+    let w = HandheldWorld::new(&path, &g, &burr, &solver, &drive).unwrap();
+    (w, drive)
+}
+
+/// Drives the world to random configurations, the base held by a stiff hand; returns the
+/// worst distance of the burr from the closed-form FK and the worst loop error (m).
+fn random_configurations(backend: Backend) -> (f64, f64) {
+    let path = urdf();
+    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
+    let (mut w, drive) = world(Point3::origin(), backend);
+    let hold = w.base_pose().translation.vector;
+    let gravity = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
+    let mut servos = [SliderServo::new(150.0, 0.0, drive.max_speed_m_s); 3];
+    let mut state: u64 = 12345;
+    let mut rand = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut worst_fk: f64 = 0.0;
+    let mut worst_loop: f64 = 0.0;
+    for _ in 0..8 {
+        let target = Vector3::from_fn(|_, _| 0.006 + 0.013 * rand());
+        for _ in 0..1500 {
+            let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0
+                + gravity;
+            w.set_base_force(&f);
+            let q = w.slider_positions();
+            let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
+            w.set_drive_velocities(&v, 1e-3);
+            w.step();
+            assert!(w.failure().is_none(), "{:?}", w.failure());
+            worst_loop = worst_loop.max(w.loop_error());
+        }
+        let q = w.slider_positions();
+        assert!(
+            (q - target).amax() < 1e-4,
+            "servo reached {q:?} for {target:?}"
+        );
+        let fk = controller::handheld::fk(&g, &q).unwrap();
+        worst_fk = worst_fk.max((w.burr_in_base().coords - fk).norm());
+    }
+    (worst_fk, worst_loop)
+}
+
+/// The burr's path (world, per step) while the sliders' servos drive the mechanism through
+/// `targets` (3 s each), the base held by a stiff spring with the robot's weight carried.
+fn servo_trace(backend: Backend, substeps: usize, pgs: usize) -> Vec<Point3<f64>> {
+    let path = urdf();
+    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
+    let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
+    let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
+    let solver = SolverSettings {
+        backend,
+        substeps,
+        pgs_iterations: pgs,
+        ..SolverSettings::default()
+    };
+    let mut w = HandheldWorld::new(&path, &g, &Point3::origin(), &solver, &drive).unwrap();
+    let hold = w.base_pose().translation.vector;
+    let weight = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
+    let mut servos = [SliderServo::new(150.0, 0.0, drive.max_speed_m_s); 3];
+    let mut trace = Vec::new();
+    for target in [
+        Vector3::new(0.012, 0.008, 0.016),
+        Vector3::new(0.007, 0.017, 0.010),
+        Vector3::new(0.015, 0.012, 0.006),
+    ] {
+        for _ in 0..1000 {
+            let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0
+                + weight;
+            w.set_base_force(&f);
+            let q = w.slider_positions();
+            let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
+            w.set_drive_velocities(&v, 1e-3);
+            w.step();
+            trace.push(w.burr_centre());
+        }
+    }
+    trace
+}
+
+/// Two formulations of the same dynamics: rapier's impulse joints converge on the reduced
+/// chain's motion as their PGS iterations grow (measured, servo moves at up to 90 mm/s:
+/// 924 µm apart at 8 × 4, 455 at 16 × 4, 89 at 16 × 16, 18 at 16 × 64: PGS that has not
+/// converged makes the sliders' motion lag), and the reduced chain converges on itself with
+/// its sub-steps (1.1 µm from 64 sub-steps at the shipped 8).
+#[test]
+fn rapier_converges_on_the_reduced_chains_motion() {
+    let reference = servo_trace(Backend::Reduced, 64, 1);
+    let gap = |n: usize, k: usize| worst_gap(&servo_trace(Backend::Rapier, n, k), &reference);
+    let (coarse, fine) = (gap(16, 4), gap(16, 64));
+    println!(
+        "rapier 16x4 {:.1} µm, 16x64 {:.1} µm",
+        coarse * 1e6,
+        fine * 1e6
+    );
+    assert!(fine < 30e-6, "rapier 16 x 64 is {} µm off", fine * 1e6);
+    assert!(fine < coarse / 10.0, "{fine} against {coarse}");
+    let shipped = worst_gap(&servo_trace(Backend::Reduced, 8, 1), &reference);
+    assert!(shipped < 3e-6, "8 sub-steps: {} µm", shipped * 1e6);
+}
+
+#[test]
+fn reduced_chain_matches_closed_form_fk_over_random_configurations() {
+    let (fk, loops) = random_configurations(Backend::Reduced);
+    println!("fk {fk:e} loops {loops:e}");
+    assert!(fk < 1e-9, "chain vs closed-form FK: {} mm", fk * 1e3);
+    assert!(loops < 1e-11, "loop error: {} mm", loops * 1e3);
+}
+
+/// The burr's path (world, per measured step) and the run's metrics for `scenario` with
+/// `backend` at `substeps`.
+fn burr_trace(
+    name: &str,
+    seconds: f64,
+    backend: Backend,
+    substeps: usize,
+    seed: u64,
+) -> (Vec<Point3<f64>>, surgbench::run::RunResult) {
+    use surgbench::run::{self, Frame, Model, RunOptions};
+    let mut s = common::load(name);
+    s.scenario.duration_s = seconds;
+    s.scenario.physics.solver = backend;
+    s.scenario.physics.substeps = Some(substeps);
+    let m = Model::compile(&s).expect("compiles");
+    let mut t = Vec::new();
+    let r = run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {
+        t.push(f.burr);
+    })
+    .expect("runs");
+    (t, r)
+}
+
+fn worst_gap(a: &[Point3<f64>], b: &[Point3<f64>]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+#[ignore = "a measurement: prints how the burr's path moves with the solver"]
+fn diag_substeps() {
+    for name in ["paper_assisted.toml", "paper_unassisted.toml"] {
+        let (reference, _) = burr_trace(name, 10.0, Backend::Reduced, 64, 1);
+        let (rapier, r) = burr_trace(name, 10.0, Backend::Rapier, 8, 1);
+        println!(
+            "{name}: rapier 8x4 vs reduced 64: {:.2} µm (combined {:.4} mm)",
+            worst_gap(&rapier, &reference) * 1e6,
+            r.errors.combined_mm
+        );
+        let (rapier16, _) = burr_trace(name, 10.0, Backend::Rapier, 16, 1);
+        println!(
+            "{name}: rapier 8x4 vs rapier 16x4: {:.2} µm",
+            worst_gap(&rapier, &rapier16) * 1e6
+        );
+        for n in [1, 2, 4, 8, 16, 63] {
+            let (t, r) = burr_trace(name, 10.0, Backend::Reduced, n, 1);
+            println!(
+                "{name}: reduced {n} vs reduced 64: {:.3} µm (combined {:.4} mm)",
+                worst_gap(&t, &reference) * 1e6,
+                r.errors.combined_mm
+            );
+        }
+    }
+}
+
+/// The rapier bodies follow the chain only for an observer that reads them: the metrics are
+/// the same either way, and an observer sees the links move.
+#[test]
+fn the_bodies_follow_the_chain_only_when_read_and_change_nothing() {
+    use surgbench::run::{self, Frame, Model, RunOptions};
+    let mut s = common::load("paper_assisted.toml");
+    s.scenario.duration_s = 1.0;
+    s.scenario.physics.solver = Backend::Reduced;
+    let m = Model::compile(&s).expect("compiles");
+    let plain = run::run_once(&m, 3).expect("runs");
+    let (mut moved, mut offset_change): (f64, f64) = (0.0, 0.0);
+    let mut start = None;
+    let seen = run::run_observed(&m, 3, &RunOptions::default(), &mut |f: &Frame<'_>| {
+        // The base's body (f32 in rapier) where the chain has the base, and the platform's
+        // moving on it with the sliders.
+        let w = f.world;
+        let base = w.robot.link_pose(&w.physics.bodies, "base").unwrap();
+        let platform = w.robot.link_pose(&w.physics.bodies, "platform").unwrap();
+        let on_base = (base.inverse() * platform).translation.vector;
+        let p0 = *start.get_or_insert(on_base);
+        moved = moved.max((on_base - p0).norm());
+        offset_change =
+            offset_change.max((base.translation.vector - w.base_pose().translation.vector).norm());
+    })
+    .expect("runs");
+    assert_eq!(
+        serde_json::to_string(&plain).unwrap(),
+        serde_json::to_string(&seen).unwrap()
+    );
+    assert!(
+        moved > 1e-4,
+        "the platform's body moved {moved} m on the base's"
+    );
+    assert!(
+        offset_change < 1e-6,
+        "the base's body left the chain by {offset_change} m"
+    );
+}
