@@ -579,9 +579,11 @@ impl HandheldWorld {
             loops_m: loop_error,
             ..Default::default()
         };
-        if self.reduced.is_some() {
-            // The tree joints and the support hold by construction in reduced coordinates;
-            // the loops to the FK's tolerance, which `loop_error` measures.
+        if let Some(r) = &self.reduced {
+            // The tree joints hold by construction in reduced coordinates, the loops to the
+            // FK's tolerance (`loop_error`); the support complies with the links, and its
+            // figure is the platform's tilt from where it holds it.
+            e.support_rad = r.chain.support_tilt();
             return e;
         }
         let bodies = &self.physics.bodies;

@@ -119,6 +119,9 @@ pub struct ReducedChain {
     /// Centre of mass and inertia about it (platform frame).
     platform_com: Vector3<f64>,
     platform_inertia: Matrix3<f64>,
+    /// The platform frame's rotation in the URDF (base frame): where the 3-RRR+C support
+    /// holds it, but for the rotation about the tool axis.
+    platform_rest: UnitQuaternion<f64>,
     /// The burr centre in the platform frame.
     burr: Vector3<f64>,
     base_mass: f64,
@@ -348,6 +351,7 @@ impl ReducedChain {
             platform_mass: pm,
             platform_com: po.translation.vector,
             platform_inertia: pi,
+            platform_rest: pf.rotation,
             burr,
             base_mass,
             base_rot: base_pose.rotation,
@@ -802,6 +806,16 @@ impl ReducedChain {
             Vector3::new(t[3], t[4], t[5]),
         );
         self.base_rot * (self.xi + v + w.cross(&(self.kin.rot * self.burr)))
+    }
+
+    /// How far (rad) the platform has tilted from where the 3-RRR+C support holds it: the
+    /// angle between the tool axis (z) at rest and now. The chain lets the links place the
+    /// platform (the support complies); with ideal links it never tilts, with a unit built to
+    /// tolerance this is what the support would have to take up.
+    pub fn support_tilt(&self) -> f64 {
+        let z = Vector3::z();
+        let now = self.kin.rot * (self.platform_rest.inverse() * z);
+        z.cross(&now).norm().atan2(z.dot(&now))
     }
 
     /// Largest error of any link's length after the last step (m): the loops' residual.
