@@ -375,14 +375,15 @@ impl PhysicsSection {
 
 impl Default for PhysicsSection {
     fn default() -> Self {
-        // 8 × 4 keeps every joint within 10 µm through a whole grinding run (paper_assisted,
-        // seed 1: loops 4.8 µm, tree joints 7.3 µm, sliders 0.36 mrad) at 1.74× fewer
-        // instructions than 16 × 4; 4 × 4 opens the loops to 21 µm. BENCHMARKS.md, issue 13.
+        // The reduced chain: every joint exact, rapier's PGS not needed, and 5–6× fewer
+        // instructions than rapier at 8 × 4, which leaves the loops at 4.8 µm and lags the
+        // converged motion by up to 0.9 mm in fast servo moves (tests/reduced_chain.rs).
+        // BENCHMARKS.md, issue 13.
         PhysicsSection {
             rate_hz: 1000.0,
             substeps: None,
             pgs_iterations: 4,
-            solver: crate::world::Backend::Rapier,
+            solver: crate::world::Backend::Reduced,
         }
     }
 }
@@ -765,7 +766,7 @@ const PGS: Key = Key::integer(
 );
 const SOLVER: Key = Key::other(
     "physics.solver",
-    "\"rapier\"",
+    "\"reduced\"",
     Kind::Choice(&["rapier", "reduced"]),
     "rapier: the mechanism's 15 impulse joints, iterated substeps × pgs_iterations times a step; reduced: its six coordinates (base and sliders), every joint exact, substeps sub-steps (BENCHMARKS.md, issue 13)",
 );

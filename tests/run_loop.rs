@@ -149,7 +149,7 @@ fn inspect_into_a_closed_pipe_exits_0_without_a_panic() {
 #[test]
 fn a_long_run_shows_progress_only_on_a_terminal() {
     let file = common::scenario_path("paper_assisted.toml");
-    let args = ["run", file.to_str().unwrap(), "--repeats", "6"];
+    let args = ["run", file.to_str().unwrap(), "--repeats", "64"];
     let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
         .args(args)
         .output()

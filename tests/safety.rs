@@ -179,9 +179,10 @@ fn a_surgeon_who_hears_the_burr_stop_holds_the_handle_instead_of_winding_up_the_
     );
     assert!(held < 1.5, "held: the target {held} mm from the handle");
     // (The stopped burr slides along its groove under the push, so the handle takes up part
-    // of the 3.4 mm the intended course moves on.)
+    // of the 3.4 mm the intended course moves on: about 2 mm of it stays in the grip, beyond
+    // the bound a holding hand keeps.)
     assert!(
-        pushed > 2.0 && pushed > 5.0 * held,
+        pushed > 1.5 && pushed > 5.0 * held,
         "pushing on: the target {pushed} mm from the handle"
     );
     assert!(
@@ -192,9 +193,12 @@ fn a_surgeon_who_hears_the_burr_stop_holds_the_handle_instead_of_winding_up_the_
 
 #[test]
 fn a_drive_stall_engages_the_guard() {
-    let mut s = guarded(ControllerKind::VirtualFixture, 3.0);
+    // The stalled slider holds (its velocity loop yields only at load / gain, about
+    // 0.2 mm/s here) while the command moves on with the hand: the guard latches once they
+    // are 1 mm apart for 20 ms, which takes the hand's drift some seconds.
+    let mut s = guarded(ControllerKind::VirtualFixture, 6.0);
     s.scenario.faults.drive_stall = Some(DriveStall {
-        timing: timing(0.5, 2.5),
+        timing: timing(0.5, 5.5),
         slider: 2,
     });
     let (t, _) = trace(&s, 1);

@@ -364,7 +364,9 @@ fn bad_sweep_files_exit_2_listing_every_problem_and_write_nothing() {
     );
     rejects(
         "cells-together",
-        "scenario = @SCENARIO@\n[axes]\n\"physics.rate_hz\" = [1000, 100000]\nduration_s = [10, 600]\n",
+        // (8 substeps: at the reduced chain's 2 the cell's 4.8e8 solver iterations are within
+        // the bound.)
+        "scenario = @SCENARIO@\n[set]\n\"physics.substeps\" = 8\n[axes]\n\"physics.rate_hz\" = [1000, 100000]\nduration_s = [10, 600]\n",
         &["cell 3 (physics.rate_hz = 100000, duration_s = 600)", "solver iterations"],
     );
     rejects(
