@@ -491,15 +491,18 @@ impl Bone {
                     }
                 }
                 // (`as usize` truncation of a clamped, non-negative value: `floor` and `ceil`
-                // are library calls on the baseline x86-64 target.)
+                // are library calls on the baseline x86-64 target. `max` then `min` is `clamp`
+                // for these finite values, without its argument check.)
                 let t0 = z0 * inv_h - 0.5 - oz;
                 let t1 = z1 * inv_h - 0.5 - oz;
-                let lo = (t0 - 1.0).clamp(0.0, top) as usize;
-                let hi = (t1 + 2.0).clamp(0.0, top) as usize;
+                let lo = (t0 - 1.0).max(0.0).min(top) as usize;
+                let hi = (t1 + 2.0).max(0.0).min(top) as usize;
                 let col = ix * ny + iy;
-                for w in lo / 64..=hi / 64 {
-                    let b0 = if w == lo / 64 { lo % 64 } else { 0 };
-                    let b1 = if w == hi / 64 { hi % 64 } else { 63 };
+                let (w_lo, w_hi) = (lo / 64, hi / 64);
+                let mut w = w_lo;
+                while w <= w_hi {
+                    let b0 = if w == w_lo { lo % 64 } else { 0 };
+                    let b1 = if w == w_hi { hi % 64 } else { 63 };
                     let mask = (u64::MAX >> (63 - b1)) & (u64::MAX << b0);
                     let mut candidates = self.bits[col * wpc + w] & mask;
                     let mut hit = 0u64;
@@ -514,6 +517,7 @@ impl Bone {
                     if hit != 0 {
                         hit_word(ix, iy, w, hit);
                     }
+                    w += 1;
                 }
             }
         }
