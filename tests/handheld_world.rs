@@ -12,11 +12,15 @@ fn urdf() -> std::path::PathBuf {
 
 /// The shipped robot's world, its burr at home at `burr`, and its drive.
 fn world(burr: Point3<f64>) -> (HandheldWorld, DriveParams) {
+    world_with(burr, SolverSettings::default())
+}
+
+fn world_with(burr: Point3<f64>, solver: SolverSettings) -> (HandheldWorld, DriveParams) {
     let path = urdf();
     let g = surgbench::models::handheld_geometry_of(&path).unwrap();
     let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
     let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
-    let w = HandheldWorld::new(&path, &g, &burr, &SolverSettings::default(), &drive).unwrap();
+    let w = HandheldWorld::new(&path, &g, &burr, &solver, &drive).unwrap();
     (w, drive)
 }
 
@@ -87,9 +91,28 @@ fn both_urdfs_load_into_rapier() {
 /// The contact of a burr that does not spin with the bone (`HandheldWorld::rest_on_bone`):
 /// pressed onto a flat slab of voxels with a known force, the ball sinks the force over the
 /// contact's stiffness (and stops there: rapier's capped position correction would let a
-/// critically damped stiff contact creep on through), for a stiff and a soft one.
+/// critically damped stiff contact creep on through), for a stiff and a soft one, in either
+/// solver (rapier's contact, the reduced chain's penalty contact).
 #[test]
 fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
+    for backend in [
+        surgbench::world::Backend::Rapier,
+        surgbench::world::Backend::Reduced,
+    ] {
+        let solver = SolverSettings {
+            backend,
+            substeps: if backend == surgbench::world::Backend::Rapier {
+                16
+            } else {
+                2
+            },
+            ..SolverSettings::default()
+        };
+        rests_on_voxels(solver);
+    }
+}
+
+fn rests_on_voxels(solver: SolverSettings) {
     use rapier3d::parry::math::{IVector, Vector};
     use rapier3d::parry::shape::Voxels;
     let h = 2e-4;
@@ -103,7 +126,7 @@ fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
     // (stiffness N/m, the push on the base N): the bone's 300 N/mm under a light and the
     // hand's hardest push (20 N), and a soft contact.
     for (k, press) in [(3e5, 5.0), (3e4, 5.0), (3e5, 20.0)] {
-        let (mut w, drive) = world(Point3::new(0.0, 0.0, ball + 2e-5));
+        let (mut w, drive) = world_with(Point3::new(0.0, 0.0, ball + 2e-5), solver);
         let hold = w.base_pose().translation.vector;
         let weight = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
         let q0 = w.slider_positions();
@@ -131,16 +154,18 @@ fn a_stopped_burr_rests_on_voxels_as_stiff_as_the_contact() {
         // At rest the bone carries the push (and nothing sideways: flat).
         assert!(
             (force.z - press).abs() < 0.05 * press,
-            "{force:?} N at {k} N/m"
+            "{force:?} N at {k} N/m, {:?}",
+            solver.backend
         );
         assert!(force.xy().norm() < 0.05 * press, "{force:?} N at {k} N/m");
         let depth = ball - w.burr_centre().z;
         let want = press / k;
         assert!(
             (depth - want).abs() < 0.25 * want,
-            "sank {} µm at {k} N/m, {} µm expected",
+            "sank {} µm at {k} N/m, {} µm expected, {:?}",
             depth * 1e6,
-            want * 1e6
+            want * 1e6,
+            solver.backend
         );
         sunk.push(depth);
     }
