@@ -10,11 +10,7 @@ fn urdf() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models/handheld/handheld.urdf")
 }
 
-/// The shipped robot's world, its burr at home at `burr`, and its drive.
-fn world(burr: Point3<f64>) -> (HandheldWorld, DriveParams) {
-    world_with(burr, SolverSettings::default())
-}
-
+/// The shipped robot's world with `solver`, its burr at home at `burr`, and its drive.
 fn world_with(burr: Point3<f64>, solver: SolverSettings) -> (HandheldWorld, DriveParams) {
     let path = urdf();
     let g = surgbench::models::handheld_geometry_of(&path).unwrap();
@@ -24,11 +20,12 @@ fn world_with(burr: Point3<f64>, solver: SolverSettings) -> (HandheldWorld, Driv
     (w, drive)
 }
 
-#[test]
-fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
+/// Drives the world of `solver` to eight random configurations, the base held by a stiff hand;
+/// returns the worst distance of the burr from the closed-form FK and the worst loop error (m).
+fn random_configurations(solver: SolverSettings) -> (f64, f64) {
     let path = urdf();
     let g = surgbench::models::handheld_geometry_of(&path).unwrap();
-    let (mut w, drive) = world(Point3::origin());
+    let (mut w, drive) = world_with(Point3::origin(), solver);
     assert!((w.total_mass() - 1.07).abs() < 1e-9, "{}", w.total_mass());
     let hold = w.base_pose().translation.vector;
     let gravity = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
@@ -54,6 +51,7 @@ fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
             let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
             w.set_drive_velocities(&v, 1e-3);
             w.step();
+            assert!(w.failure().is_none(), "{:?}", w.failure());
             worst_loop = worst_loop.max(w.loop_error());
         }
         let q = w.slider_positions();
@@ -64,12 +62,27 @@ fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
         let fk = controller::handheld::fk(&g, &q).unwrap();
         worst_fk = worst_fk.max((w.burr_in_base().coords - fk).norm());
     }
-    assert!(
-        worst_fk < 1e-5,
-        "chain vs closed-form FK: {} mm",
-        worst_fk * 1e3
-    );
-    assert!(worst_loop < 1e-5, "loop error: {} mm", worst_loop * 1e3);
+    (worst_fk, worst_loop)
+}
+
+#[test]
+fn rapier_chain_matches_closed_form_fk_over_random_configurations() {
+    let (fk, loops) = random_configurations(SolverSettings::default());
+    assert!(fk < 1e-5, "chain vs closed-form FK: {} mm", fk * 1e3);
+    assert!(loops < 1e-5, "loop error: {} mm", loops * 1e3);
+}
+
+/// The reduced chain (`physics.solver = "reduced"`) closes its loops by Newton's method to
+/// about 1e-12 m: the same FK as the closed form to its rounding.
+#[test]
+fn reduced_chain_matches_closed_form_fk_over_random_configurations() {
+    let (fk, loops) = random_configurations(SolverSettings {
+        backend: surgbench::world::Backend::Reduced,
+        substeps: 8,
+        ..SolverSettings::default()
+    });
+    assert!(fk < 1e-9, "chain vs closed-form FK: {} mm", fk * 1e3);
+    assert!(loops < 1e-11, "loop error: {} mm", loops * 1e3);
 }
 
 #[test]

@@ -1,5 +1,6 @@
-//! The handheld mechanism in reduced coordinates (`physics.solver = "reduced"`): the same FK as
-//! the closed form, the same statics as the potential energy, the same motion as rapier's.
+//! The handheld mechanism in reduced coordinates (`physics.solver = "reduced"`) against rapier's
+//! (its FK against the closed form: tests/handheld_world.rs; its statics and energy: the unit
+//! tests in src/world/reduced.rs).
 
 mod common;
 
@@ -11,63 +12,6 @@ use surgbench::world::{Backend, SolverSettings};
 
 fn urdf() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models/handheld/handheld.urdf")
-}
-
-/// The shipped robot's world with `backend`, its burr at home at `burr`, and its drive.
-fn world(burr: Point3<f64>, backend: Backend) -> (HandheldWorld, DriveParams) {
-    let path = urdf();
-    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
-    let (_, ext) = surgbench::models::load_urdf(&path).unwrap();
-    let drive = DriveParams::from_actuator(&ext.actuators[0], 5000.0);
-    let solver = SolverSettings {
-        backend,
-        substeps: 8,
-        ..SolverSettings::default()
-    };
-    let w = HandheldWorld::new(&path, &g, &burr, &solver, &drive).unwrap();
-    (w, drive)
-}
-
-/// Drives the world to random configurations, the base held by a stiff hand; returns the
-/// worst distance of the burr from the closed-form FK and the worst loop error (m).
-fn random_configurations(backend: Backend) -> (f64, f64) {
-    let path = urdf();
-    let g = surgbench::models::handheld_geometry_of(&path).unwrap();
-    let (mut w, drive) = world(Point3::origin(), backend);
-    let hold = w.base_pose().translation.vector;
-    let gravity = Vector3::new(0.0, 0.0, 9.81 * w.total_mass());
-    let mut servos = [SliderServo::new(150.0, 0.0, drive.max_speed_m_s); 3];
-    let mut state: u64 = 12345;
-    let mut rand = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut worst_fk: f64 = 0.0;
-    let mut worst_loop: f64 = 0.0;
-    for _ in 0..8 {
-        let target = Vector3::from_fn(|_, _| 0.006 + 0.013 * rand());
-        for _ in 0..1500 {
-            let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0
-                + gravity;
-            w.set_base_force(&f);
-            let q = w.slider_positions();
-            let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
-            w.set_drive_velocities(&v, 1e-3);
-            w.step();
-            assert!(w.failure().is_none(), "{:?}", w.failure());
-            worst_loop = worst_loop.max(w.loop_error());
-        }
-        let q = w.slider_positions();
-        assert!(
-            (q - target).amax() < 1e-4,
-            "servo reached {q:?} for {target:?}"
-        );
-        let fk = controller::handheld::fk(&g, &q).unwrap();
-        worst_fk = worst_fk.max((w.burr_in_base().coords - fk).norm());
-    }
-    (worst_fk, worst_loop)
 }
 
 /// The burr's path (world, per step) while the sliders' servos drive the mechanism through
@@ -126,14 +70,6 @@ fn rapier_converges_on_the_reduced_chains_motion() {
     assert!(fine < coarse / 10.0, "{fine} against {coarse}");
     let shipped = worst_gap(&servo_trace(Backend::Reduced, 8, 1), &reference);
     assert!(shipped < 3e-6, "8 sub-steps: {} µm", shipped * 1e6);
-}
-
-#[test]
-fn reduced_chain_matches_closed_form_fk_over_random_configurations() {
-    let (fk, loops) = random_configurations(Backend::Reduced);
-    println!("fk {fk:e} loops {loops:e}");
-    assert!(fk < 1e-9, "chain vs closed-form FK: {} mm", fk * 1e3);
-    assert!(loops < 1e-11, "loop error: {} mm", loops * 1e3);
 }
 
 /// The burr's path (world, per measured step) and the run's metrics for `scenario` with

@@ -714,7 +714,7 @@ impl Bone {
             // cos ≤ 0 (ρ > 0), and most voxels the sphere holds are behind the burr or in the
             // groove it left.
             let along = d.dot(dir);
-            if !(along > 0.0) {
+            if along.is_nan() || along <= 0.0 {
                 return;
             }
             let rho = d.norm();

@@ -80,7 +80,8 @@ impl Guard {
         // the rest of it is within the mechanism's reach of its base.
         let base = plant.robot.base_pose().translation.vector;
         let far = (base - self.base_start).norm();
-        if !plant.robot.bodies_in_step() && !(far <= MAX_EXCURSION_M) {
+        let within = far <= MAX_EXCURSION_M; // false for NaN too
+        if !plant.robot.bodies_in_step() && !within {
             return Some(format!(
                 "body 'base' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from its start \
                  (bound {MAX_EXCURSION_M} m)",

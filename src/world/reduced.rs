@@ -610,9 +610,7 @@ impl ReducedChain {
             if self.fixed {
                 prescribed[..3].copy_from_slice(&[Some(0.0); 3]);
             }
-            for i in 0..3 {
-                prescribed[3 + i] = stopped[i];
-            }
+            prescribed[3..].copy_from_slice(&stopped);
             for (c, v) in prescribed.iter().enumerate() {
                 if let Some(v) = v {
                     for r in 0..6 {
