@@ -21,15 +21,18 @@ if [[ ! -x "$venv/bin/python" || "$(cat "$venv/.requirements.sha256" 2>/dev/null
 fi
 bin=target/release/surgbench
 [[ -x $bin ]] || { echo "build first: cargo build --release" >&2; exit 1; }
-peer=$(taskset -c 0 "$venv/bin/python" benches/peer_mujoco.py models/handheld/handheld.urdf --seconds 10 --repeats 3)
+peer=$(taskset -c 0 "$venv/bin/python" benches/peer_mujoco.py models/handheld/handheld.urdf --seconds 10 --repeats 5)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 rates=()
-for i in 1 2 3; do
-  { taskset -c 0 /usr/bin/time -f "%e" "$bin" run scenarios/paper_assisted.toml --repeats 1 --quiet --json > "$tmp/run.json"; } 2> "$tmp/time"
+# Wall time from the clock in nanoseconds (a run takes about 0.15 s; /usr/bin/time's 10 ms
+# would be 7 % of it).
+for i in 1 2 3 4 5; do
+  t0=$(date +%s%N)
+  taskset -c 0 "$bin" run scenarios/paper_assisted.toml --repeats 1 --quiet --json > "$tmp/run.json"
+  t1=$(date +%s%N)
   steps=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))[0]["runs"][0]["steps"])' "$tmp/run.json")
-  wall=$(tail -1 "$tmp/time")
-  rates+=("$(awk -v s="$steps" -v w="$wall" 'BEGIN { printf "%d", s / w }')")
+  rates+=("$(awk -v s="$steps" -v ns="$((t1 - t0))" 'BEGIN { printf "%d", s / (ns * 1e-9) }')")
 done
 python3 - "$peer" "${rates[@]}" <<'PY'
 import json, statistics, sys
