@@ -11,9 +11,14 @@ use serde::{Deserialize, Serialize};
 /// Largest allowed voxel edge, m (the bench's resolution requirement: 0.2 mm).
 pub const MAX_VOXEL_M: f64 = 0.2e-3;
 
-/// How far (m) [`Bone::sphere_hits`]'s half-space pruning keeps beyond the plane: far above
-/// the rounding of millimetre coordinates (about 1e-19 m), far below a voxel.
+/// How far (m) [`Bone::sphere_hits`]'s half-space pruning keeps beyond the plane, in
+/// (p − c)·dir: far above the rounding of millimetre coordinates (about 1e-19 m), far below a
+/// voxel.
 const FRONT_SLACK_M: f64 = 1e-9;
+
+/// How far (in voxels) an index range is widened beyond the exact bounds of a sphere's voxels:
+/// far above the rounding of the index arithmetic (about 1e-13 voxel), far below a voxel.
+const INDEX_SLACK: f64 = 1e-6;
 
 /// Integer key of a voxel, `[i, j, l]`: the voxel spans `[key·h, (key+1)·h)` in the bone frame
 /// (the same key as parry's `IVector` grid coordinates).
@@ -398,21 +403,23 @@ impl Bone {
             + self.centres.iter().map(|c| c.capacity() * 8).sum::<usize>()
     }
 
-    /// Inclusive local index range of voxel centres within `[c − r, c + r]` on `axis`, padded by
-    /// one (the exact test is done by the caller); `None` when it misses the grid.
+    /// Inclusive local index range of voxel centres within `[c − r, c + r]` on `axis`, widened by
+    /// [`INDEX_SLACK`] (the exact test is done by the caller); `None` when it misses the grid.
     fn axis_range(&self, axis: usize, c: f64, r: f64) -> Option<(usize, usize)> {
         let o = self.origin[axis] as f64;
         let n = self.dims[axis] as f64;
         let inv_h = 1.0 / self.h;
-        // Truncation of clamped values instead of floor/ceil (library calls on baseline x86-64);
-        // the padding covers the difference.
+        // A voxel i within [c − r, c + r] has t0 ≤ i ≤ t1 (to rounding, far below
+        // INDEX_SLACK): truncating the clamped t0 − slack and t1 + slack (floor for these
+        // non-negative values; floor and ceil are library calls on baseline x86-64) keeps
+        // every one of them.
         let t0 = (c - r) * inv_h - 0.5 - o;
         let t1 = (c + r) * inv_h - 0.5 - o;
         if !(t1 >= -1.0 && t0 <= n) {
             return None;
         }
-        let lo = (t0 - 1.0).clamp(0.0, n - 1.0) as usize;
-        let hi = (t1 + 2.0).clamp(0.0, n - 1.0) as usize;
+        let lo = (t0 - INDEX_SLACK).max(0.0).min(n - 1.0) as usize;
+        let hi = (t1 + INDEX_SLACK).max(0.0).min(n - 1.0) as usize;
         (lo <= hi).then_some((lo, hi))
     }
 
@@ -426,13 +433,13 @@ impl Bone {
     /// centre or a radius ≤ 0 visits nothing.
     ///
     /// Cost: one pass over the sphere's `(x, y)` columns; per column, the `z` range of the chord
-    /// (padded by one voxel) is intersected with the column's bitset words and only the filled
+    /// (widened by [`INDEX_SLACK`]) is intersected with the column's bitset words and only the filled
     /// voxels in it are tested exactly, so a column with nothing filled there costs a square
     /// root and a few integer operations.
     ///
     /// With `front = Some(dir)`, only the voxels whose centre `p` may lie in the open
     /// half-space `(p − c)·dir > 0` are visited: whole columns behind it are skipped and each
-    /// column's `z` range is clipped to it (padded by a voxel), conservatively, so a caller
+    /// column's `z` range is clipped to it (with FRONT_SLACK_M), conservatively, so a caller
     /// that tests `(p − c)·dir > 0` itself sees exactly the voxels it would have without it.
     fn sphere_hits(
         &self,
@@ -463,7 +470,7 @@ impl Bone {
             if dx2 > r2 {
                 continue;
             }
-            // Only the columns of this x slab within the sphere's circle (padded by one).
+            // Only the columns of this x slab within the sphere's circle.
             let Some((iy0, iy1)) = self.axis_range(1, c.y, (r2 - dx2).sqrt()) else {
                 continue;
             };
@@ -473,21 +480,24 @@ impl Bone {
                 if s > r2 {
                     continue;
                 }
-                // Candidate z range from the analytic chord, padded by one voxel each way; the
+                // Candidate z range from the analytic chord, widened by INDEX_SLACK; the
                 // filled bits in it are then tested exactly.
                 let zr = (r2 - s).sqrt();
                 let (mut z0, mut z1) = (c.z - zr, c.z + zr);
                 if let Some(d) = front {
-                    // Along the chord, (p − c)·dir = a + dz·d.z with |dz| ≤ zr.
+                    // Along the chord, (p − c)·dir = a + dz·d.z with |dz| ≤ zr; a voxel the
+                    // caller keeps has it > 0, so > −FRONT_SLACK_M here whatever the rounding.
                     let a = dx * d.x + dy * d.y;
                     if a + d.z.abs() * zr < -FRONT_SLACK_M {
                         continue;
                     }
-                    // The chord's part in front, where it crosses the plane (padded below).
+                    // The chord's part where a + dz·d.z > −FRONT_SLACK_M (the slack divided by
+                    // d.z: a nearly horizontal dir clips nothing).
+                    let edge = c.z + (-a - FRONT_SLACK_M) / d.z;
                     if d.z > 0.0 {
-                        z0 = z0.max(c.z - a / d.z - FRONT_SLACK_M);
+                        z0 = z0.max(edge);
                     } else if d.z < 0.0 {
-                        z1 = z1.min(c.z - a / d.z + FRONT_SLACK_M);
+                        z1 = z1.min(edge);
                     }
                 }
                 // (`as usize` truncation of a clamped, non-negative value: `floor` and `ceil`
@@ -495,8 +505,8 @@ impl Bone {
                 // for these finite values, without its argument check.)
                 let t0 = z0 * inv_h - 0.5 - oz;
                 let t1 = z1 * inv_h - 0.5 - oz;
-                let lo = (t0 - 1.0).max(0.0).min(top) as usize;
-                let hi = (t1 + 2.0).max(0.0).min(top) as usize;
+                let lo = (t0 - INDEX_SLACK).max(0.0).min(top) as usize;
+                let hi = (t1 + INDEX_SLACK).max(0.0).min(top) as usize;
                 let col = ix * ny + iy;
                 let (w_lo, w_hi) = (lo / 64, hi / 64);
                 let mut w = w_lo;

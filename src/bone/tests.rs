@@ -669,3 +669,59 @@ fn pruning_the_rear_half_space_changes_no_engaged_figure() {
     }
     assert!(touching > 50, "only {touching} of the cases touched bone");
 }
+
+#[test]
+fn a_sphere_finds_exactly_the_voxels_a_brute_force_finds() {
+    // Every filled voxel whose centre lies in the closed sphere, by testing every voxel of
+    // the grid, against the sphere's own narrowed column and index ranges: the same count,
+    // for centres on, between and off the lattice, at the grid's faces and for radii from
+    // under one voxel to the engaged shell's.
+    let mut bone = default_bone();
+    cut_along(&mut bone, &wobbling()[..4000]);
+    let h = bone.voxel_m();
+    let [lo, hi] = bone.key_range();
+    let mut state: u64 = 7;
+    let mut rand = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut seen = 0;
+    for k in 0..60 {
+        let c = match k % 3 {
+            // On a voxel centre, on a voxel corner, anywhere.
+            0 => bone.voxel_center([(k % 40) - 20, (k % 11) - 5, -(k % 7) - 1]),
+            1 => bone.voxel_center([(k % 40) - 20, 0, -3]) - Vector3::repeat(0.5 * h),
+            _ => Vector3::new(
+                (rand() - 0.5) * 44.0 * MM,
+                (rand() - 0.5) * 24.0 * MM,
+                -rand() * 6.0 * MM + 1.0 * MM,
+            ),
+        };
+        let r = [0.7 * h, R, R + 2.0 * h, 2.0 * h][(k % 4) as usize];
+        let mut brute = 0usize;
+        for x in lo[0]..hi[0] {
+            for y in lo[1]..hi[1] {
+                for z in lo[2]..hi[2] {
+                    if !bone.is_filled([x, y, z]) {
+                        continue;
+                    }
+                    let p = bone.voxel_center([x, y, z]);
+                    let (dx, dy, dz) = (p.x - c.x, p.y - c.y, p.z - c.z);
+                    if dx * dx + dy * dy + dz * dz <= r * r {
+                        brute += 1;
+                    }
+                }
+            }
+        }
+        let (volume, _) = bone.overlap(&c, r);
+        assert_eq!(
+            (volume / h.powi(3)).round() as usize,
+            brute,
+            "at {c:?}, r {r}"
+        );
+        seen += brute;
+    }
+    assert!(seen > 1000, "only {seen} voxels in all the spheres");
+}
