@@ -680,13 +680,9 @@ fn a_sphere_finds_exactly_the_voxels_a_brute_force_finds() {
     cut_along(&mut bone, &wobbling()[..4000]);
     let h = bone.voxel_m();
     let [lo, hi] = bone.key_range();
-    let mut state: u64 = 7;
-    let mut rand = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+    let mut rand = || rng.random::<f64>();
     let mut seen = 0;
     for k in 0..60 {
         let c = match k % 3 {

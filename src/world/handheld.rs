@@ -297,9 +297,11 @@ impl HandheldWorld {
     /// `ball_radius_m`:
     /// `patch`, the filled voxels about the burr (bone frame, [`crate::bone::Bone::patch`]),
     /// replaces the last patch; `None` keeps it. `offset` (m, bone frame) shifts it (the burr's
-    /// deflection: the contact holds the rigid ball). The contact is rapier's (Coulomb friction
-    /// `friction`; soft: a spring of stiffness `k_n_per_m` on the contact's projected mass along
-    /// `normal`, bone frame, damped enough to hold [`CONTACT_DESIGN_FORCE_N`]).
+    /// deflection: the contact holds the rigid ball). With rapier the contact is rapier's
+    /// (Coulomb friction `friction`; soft: a spring of stiffness `k_n_per_m` on the contact's
+    /// projected mass along `normal`, bone frame, damped enough to hold
+    /// [`CONTACT_DESIGN_FORCE_N`]); with the reduced chain a penalty contact of the same
+    /// stiffness and friction (below).
     pub fn rest_on_bone(
         &mut self,
         patch: Option<Voxels>,
@@ -310,7 +312,48 @@ impl HandheldWorld {
         friction: f64,
     ) {
         if self.reduced.is_some() {
-            self.rest_on_bone_reduced(patch, offset, normal, ball_radius_m, k_n_per_m, friction);
+            // The reduced chain: a penalty contact along `normal` whose depth is the ball's
+            // deepest overlap with the patch's voxels (closest point of each voxel's cube), its
+            // stiffness `k_n_per_m`, critically damped on the burr point's effective mass along
+            // the normal, with Coulomb friction `friction`.
+            let bone = self.bone_pose();
+            let centre = self.rigid_burr_centre();
+            let Some(r) = &mut self.reduced else {
+                return;
+            };
+            if let Some(v) = patch {
+                r.patch = v
+                    .voxels()
+                    .filter(|d| !d.state.is_empty())
+                    .map(|d| vec_to_na(d.center))
+                    .collect();
+                r.patch_half = 0.5 * v.voxel_size().x as f64;
+            }
+            r.touched = true;
+            let c = (bone.inverse() * centre).coords - offset;
+            let half = Vector3::repeat(r.patch_half);
+            let depth = r
+                .patch
+                .iter()
+                .map(|v| {
+                    let closest = c.sup(&(v - half)).inf(&(v + half));
+                    ball_radius_m - (c - closest).norm()
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            let n_world = bone.rotation * normal;
+            let m = r.chain.effective_mass(&n_world);
+            let damping = if m.is_finite() {
+                2.0 * (k_n_per_m * m).sqrt()
+            } else {
+                0.0
+            };
+            r.chain.set_contact(Some(super::reduced::Contact {
+                normal: n_world,
+                depth,
+                stiffness: k_n_per_m,
+                damping,
+                friction,
+            }));
             return;
         }
         if self.surface.is_none() {
@@ -381,57 +424,6 @@ impl HandheldWorld {
         c.set_position_wrt_parent(pose_to_glam(&Isometry3::translation(
             offset.x, offset.y, offset.z,
         )));
-    }
-
-    /// [`Self::rest_on_bone`] for the reduced chain: a penalty contact along `normal` whose
-    /// depth is the ball's deepest overlap with the patch's voxels (closest point of each
-    /// voxel's cube), its stiffness `k_n_per_m`, critically damped on the burr point's
-    /// effective mass along the normal, with Coulomb friction `friction`.
-    fn rest_on_bone_reduced(
-        &mut self,
-        patch: Option<Voxels>,
-        offset: &Vector3<f64>,
-        normal: &Vector3<f64>,
-        ball_radius_m: f64,
-        k_n_per_m: f64,
-        friction: f64,
-    ) {
-        let bone = self.bone_pose();
-        let centre = self.rigid_burr_centre();
-        let Some(r) = &mut self.reduced else { return };
-        if let Some(v) = patch {
-            r.patch = v
-                .voxels()
-                .filter(|d| !d.state.is_empty())
-                .map(|d| vec_to_na(d.center))
-                .collect();
-            r.patch_half = 0.5 * v.voxel_size().x as f64;
-        }
-        r.touched = true;
-        let c = (bone.inverse() * centre).coords - offset;
-        let half = Vector3::repeat(r.patch_half);
-        let depth = r
-            .patch
-            .iter()
-            .map(|v| {
-                let closest = c.sup(&(v - half)).inf(&(v + half));
-                ball_radius_m - (c - closest).norm()
-            })
-            .fold(f64::NEG_INFINITY, f64::max);
-        let n_world = bone.rotation * normal;
-        let m = r.chain.effective_mass(&n_world);
-        let damping = if m.is_finite() {
-            2.0 * (k_n_per_m * m).sqrt()
-        } else {
-            0.0
-        };
-        r.chain.set_contact(Some(super::reduced::Contact {
-            normal: n_world,
-            depth,
-            stiffness: k_n_per_m,
-            damping,
-            friction,
-        }));
     }
 
     /// No bone under the burr (it spins again, or is off the bone).
