@@ -169,6 +169,10 @@ pub struct Model {
     pub solver: SolverSettings,
     /// The bone block, intact (cloned by every repetition).
     pub bone: Bone,
+    /// The tracker unit's bias field (`tracker.unit_seed`: the same unit in every repetition,
+    /// so built once; cloned by each); `None` when `[tracker]` is invalid (the repetition's
+    /// tracker then reports it).
+    pub tracker_bias: Option<crate::sensors::bias::BiasField>,
     /// The cutting model.
     pub cutting: CuttingModel,
     /// Stiffness (N/m) of the bone's contact with a stopped burr (`src/bone/contact.rs`).
@@ -299,6 +303,7 @@ impl Model {
             encoder,
             solver,
             bone: voxelize_bone(s)?,
+            tracker_bias: sc.tracker.validate().ok().map(|_| sc.tracker.bias_field()),
             cutting: cutting_model(s),
             contact_stiffness_n_per_m: sc
                 .bone

@@ -207,8 +207,11 @@ fn run(
                 gravity: Vector3::new(0.0, 0.0, 9.81 * total_mass),
                 p_home_base,
             });
-            let tracker = Tracker::new(sc.tracker.clone(), seeds.tracker)
-                .map_err(|e| param_error(&s.file, "tracker", &e))?;
+            let tracker = match &model.tracker_bias {
+                Some(bias) => Tracker::with_bias(sc.tracker.clone(), seeds.tracker, bias.clone()),
+                None => Tracker::new(sc.tracker.clone(), seeds.tracker),
+            }
+            .map_err(|e| param_error(&s.file, "tracker", &e))?;
             // The handle's IMU, for the law that fuses it and for a guard that does.
             let imu = (matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
                 || (sc.guard.enabled && sc.guard.imu))

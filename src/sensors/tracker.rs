@@ -335,6 +335,19 @@ impl Tracker {
     /// t = 0.
     pub fn new(params: TrackerParams, seed: u64) -> Result<Tracker, ParamError> {
         params.validate()?;
+        let bias = params.bias_field();
+        Tracker::with_bias(params, seed, bias)
+    }
+
+    /// [`Tracker::new`] with the unit's bias field already built
+    /// ([`TrackerParams::bias_field`] of the same `params`: it depends on them alone, and takes
+    /// 30 M instructions to build, 2 % of a grinding repetition).
+    pub fn with_bias(
+        params: TrackerParams,
+        seed: u64,
+        bias: super::bias::BiasField,
+    ) -> Result<Tracker, ParamError> {
+        params.validate()?;
         let cap = ((params.latency_s + 6.0 * params.latency_jitter_s) * params.rate_hz).ceil()
             as usize
             + 2;
@@ -357,7 +370,7 @@ impl Tracker {
             p_enter: params.enter_probability(),
             p_stay: 1.0 - 1.0 / params.dropout_burst_mean,
             dynamic_coeff: extra2.max(0.0).sqrt() / params.dynamic_reference_speed_m_s,
-            bias: params.bias_field(),
+            bias,
             params,
         })
     }
