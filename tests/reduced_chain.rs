@@ -15,7 +15,7 @@ fn urdf() -> std::path::PathBuf {
 }
 
 /// The burr's path (world, per step) while the sliders' servos drive the mechanism through
-/// `targets` (3 s each), the base held by a stiff spring with the robot's weight carried.
+/// three targets (1 s each), the base held by a stiff spring with the robot's weight carried.
 fn servo_trace(backend: Backend, substeps: usize, pgs: usize) -> Vec<Point3<f64>> {
     let path = urdf();
     let g = surgbench::models::handheld_geometry_of(&path).unwrap();
@@ -55,7 +55,7 @@ fn servo_trace(backend: Backend, substeps: usize, pgs: usize) -> Vec<Point3<f64>
 /// chain's motion as their PGS iterations grow (measured, servo moves at up to 90 mm/s:
 /// 924 µm apart at 8 × 4, 455 at 16 × 4, 89 at 16 × 16, 18 at 16 × 64: PGS that has not
 /// converged makes the sliders' motion lag), and the reduced chain converges on itself with
-/// its sub-steps (1.1 µm from 64 sub-steps at the shipped 8).
+/// its sub-steps (4.4 µm from 64 sub-steps at its default 2, 1.1 at 8: first order).
 #[test]
 fn rapier_converges_on_the_reduced_chains_motion() {
     let reference = servo_trace(Backend::Reduced, 64, 1);
@@ -68,8 +68,20 @@ fn rapier_converges_on_the_reduced_chains_motion() {
     );
     assert!(fine < 30e-6, "rapier 16 x 64 is {} µm off", fine * 1e6);
     assert!(fine < coarse / 10.0, "{fine} against {coarse}");
-    let shipped = worst_gap(&servo_trace(Backend::Reduced, 8, 1), &reference);
-    assert!(shipped < 3e-6, "8 sub-steps: {} µm", shipped * 1e6);
+    let sub = |n: usize| worst_gap(&servo_trace(Backend::Reduced, n, 1), &reference);
+    let (shipped, finer) = (
+        sub(surgbench::scenario::PhysicsSection::REDUCED_SUBSTEPS),
+        sub(8),
+    );
+    assert!(
+        shipped < 6e-6,
+        "the default sub-steps: {} µm",
+        shipped * 1e6
+    );
+    assert!(
+        finer < shipped / 2.0,
+        "8 sub-steps {finer}, the default {shipped}"
+    );
 }
 
 /// The burr's path (world, per measured step) and the run's metrics for `scenario` with
