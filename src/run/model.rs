@@ -170,8 +170,8 @@ pub struct Model {
     /// The bone block, intact (cloned by every repetition).
     pub bone: Bone,
     /// The tracker unit's bias field (`tracker.unit_seed`: the same unit in every repetition,
-    /// so built once; cloned by each); `None` when `[tracker]` is invalid (the repetition's
-    /// tracker then reports it).
+    /// so built once; cloned by each); `None` in a teleoperated model (no tracker) or when
+    /// `[tracker]` is invalid (the repetition's tracker then reports it).
     pub tracker_bias: Option<crate::sensors::bias::BiasField>,
     /// The cutting model.
     pub cutting: CuttingModel,
@@ -303,7 +303,9 @@ impl Model {
             encoder,
             solver,
             bone: voxelize_bone(s)?,
-            tracker_bias: sc.tracker.validate().ok().map(|_| sc.tracker.bias_field()),
+            // (A teleoperated run has no tracker.)
+            tracker_bias: (!teleop && sc.tracker.validate().is_ok())
+                .then(|| sc.tracker.bias_field()),
             cutting: cutting_model(s),
             contact_stiffness_n_per_m: sc
                 .bone

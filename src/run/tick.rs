@@ -78,24 +78,21 @@ impl Guard {
         }
         // A reduced chain whose bodies are not kept in step: it is finite or has failed, and
         // the rest of it is within the mechanism's reach of its base.
-        let base = plant.robot.base_pose().translation.vector;
-        let far = (base - self.base_start).norm();
-        let within = far <= MAX_EXCURSION_M; // false for NaN too
-        if !plant.robot.bodies_in_step() && !within {
-            return Some(format!(
-                "body 'base' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from its start \
-                 (bound {MAX_EXCURSION_M} m)",
-                base.x, base.y, base.z
-            ));
+        let in_step = plant.robot.bodies_in_step();
+        if !in_step {
+            let base = plant.robot.base_pose().translation.vector;
+            let far = (base - self.base_start).norm();
+            let within = far <= MAX_EXCURSION_M; // false for NaN too
+            if !within {
+                return Some(format!(
+                    "body 'base' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from its start \
+                     (bound {MAX_EXCURSION_M} m)",
+                    base.x, base.y, base.z
+                ));
+            }
         }
         let worlds = [
-            (
-                "",
-                plant
-                    .robot
-                    .bodies_in_step()
-                    .then_some(&plant.robot.physics.bodies),
-            ),
+            ("", in_step.then_some(&plant.robot.physics.bodies)),
             (
                 "master ",
                 plant.master.as_ref().map(|m| &m.world.physics.bodies),

@@ -336,7 +336,7 @@ impl Tracker {
     pub fn new(params: TrackerParams, seed: u64) -> Result<Tracker, ParamError> {
         params.validate()?;
         let bias = params.bias_field();
-        Tracker::with_bias(params, seed, bias)
+        Ok(Tracker::build(params, seed, bias))
     }
 
     /// [`Tracker::new`] with the unit's bias field already built
@@ -348,6 +348,11 @@ impl Tracker {
         bias: super::bias::BiasField,
     ) -> Result<Tracker, ParamError> {
         params.validate()?;
+        Ok(Tracker::build(params, seed, bias))
+    }
+
+    /// The tracker of valid `params`.
+    fn build(params: TrackerParams, seed: u64, bias: super::bias::BiasField) -> Tracker {
         let cap = ((params.latency_s + 6.0 * params.latency_jitter_s) * params.rate_hz).ceil()
             as usize
             + 2;
@@ -358,7 +363,7 @@ impl Tracker {
             bone: None,
         };
         let extra2 = params.dynamic_noise_sd_m.powi(2) - params.noise_sd_m.powi(2);
-        Ok(Tracker {
+        Tracker {
             rng: Pcg64Mcg::seed_from_u64(seed),
             gauss: Gaussian::default(),
             next_frame: 0,
@@ -372,7 +377,7 @@ impl Tracker {
             dynamic_coeff: extra2.max(0.0).sqrt() / params.dynamic_reference_speed_m_s,
             bias,
             params,
-        })
+        }
     }
 
     /// The parameters.

@@ -444,6 +444,14 @@ impl ReducedChain {
             .fold(0.0, f64::max)
     }
 
+    /// The velocity (base frame, relative to the base) of the platform's point `r` from its
+    /// origin, per slider velocity: `P q̇`, `P = G_v − [r]× G_ω`.
+    fn point_jacobian(&self, r: &Vector3<f64>) -> Matrix3<f64> {
+        let gv: Matrix3<f64> = self.kin.g.fixed_rows::<3>(0).into();
+        let gw: Matrix3<f64> = self.kin.g.fixed_rows::<3>(3).into();
+        gv - skew(r) * gw
+    }
+
     /// Kane's equations at the present state: the mass matrix M, the velocity-product forces
     /// h and the applied forces Q (gravity, hand, cutting), so that M u̇ + h = Q + drives.
     fn dynamics(&self) -> (Matrix6<f64>, Vector6<f64>, Vector6<f64>) {
@@ -472,7 +480,7 @@ impl ReducedChain {
         // A point r (base frame) from the platform origin: velocity ξ + P q̇, bias acceleration.
         let point = |r: &Vector3<f64>| -> (Matrix3<f64>, Vector3<f64>) {
             (
-                gv - skew(r) * gw,
+                self.point_jacobian(r),
                 a0 + alpha0.cross(r) + omega.cross(&omega.cross(r)),
             )
         };
@@ -560,11 +568,7 @@ impl ReducedChain {
         // J u, its normal part j_n·u.
         let contact = self.contact.map(|(c, at)| {
             let inv = self.base_rot.inverse();
-            let t = self.kin.g;
-            let r = self.kin.rot * self.burr;
-            let gv: Matrix3<f64> = t.fixed_rows::<3>(0).into();
-            let gw: Matrix3<f64> = t.fixed_rows::<3>(3).into();
-            let p = gv - skew(&r) * gw;
+            let p = self.point_jacobian(&(self.kin.rot * self.burr));
             let mut jb = Matrix3x6::zeros();
             jb.fixed_view_mut::<3, 3>(0, 0)
                 .copy_from(&Matrix3::identity());
@@ -735,11 +739,7 @@ impl ReducedChain {
     /// mechanism's inertia as the point sees it (the base's translation held on a fixed mount).
     pub fn effective_mass(&self, n: &Vector3<f64>) -> f64 {
         let (mut mm, ..) = self.dynamics();
-        let t = self.kin.g;
-        let r = self.kin.rot * self.burr;
-        let gv: Matrix3<f64> = t.fixed_rows::<3>(0).into();
-        let gw: Matrix3<f64> = t.fixed_rows::<3>(3).into();
-        let p = gv - skew(&r) * gw;
+        let p = self.point_jacobian(&(self.kin.rot * self.burr));
         let nb = self.base_rot.inverse() * n;
         let mut j = Vector6::zeros();
         if !self.fixed {
