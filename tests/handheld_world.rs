@@ -1,5 +1,7 @@
 //! The handheld robot's URDF in rapier: loops closed, chain FK equal to the closed-form FK.
 
+mod common;
+
 use controller::fixture::SliderServo;
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
@@ -44,13 +46,7 @@ fn random_configurations(solver: SolverSettings) -> (f64, f64) {
         let target = Vector3::from_fn(|_, _| 0.006 + 0.013 * rand());
         for _ in 0..1500 {
             // The base held still by a stiff hand against gravity.
-            let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0
-                + gravity;
-            w.set_base_force(&f);
-            let q = w.slider_positions();
-            let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
-            w.set_drive_velocities(&v, 1e-3);
-            w.step();
+            common::servo_step(&mut w, &hold, &gravity, &mut servos, &target);
             assert!(w.failure().is_none(), "{:?}", w.failure());
             worst_loop = worst_loop.max(w.loop_error());
         }

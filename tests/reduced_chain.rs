@@ -38,13 +38,7 @@ fn servo_trace(backend: Backend, substeps: usize, pgs: usize) -> Vec<Point3<f64>
         Vector3::new(0.015, 0.012, 0.006),
     ] {
         for _ in 0..1000 {
-            let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0
-                + weight;
-            w.set_base_force(&f);
-            let q = w.slider_positions();
-            let v = Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
-            w.set_drive_velocities(&v, 1e-3);
-            w.step();
+            common::servo_step(&mut w, &hold, &weight, &mut servos, &target);
             trace.push(w.burr_centre());
         }
     }

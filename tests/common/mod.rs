@@ -61,3 +61,21 @@ pub fn output_text(o: &std::process::Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// One 1 ms step of the handheld world `w`: its base held at `hold` by a stiff hand
+/// (20 kN/m, 200 N·s/m) that also carries `weight` (N), each slider's servo driving it
+/// towards `target` (m).
+pub fn servo_step(
+    w: &mut surgbench::world::handheld::HandheldWorld,
+    hold: &nalgebra::Vector3<f64>,
+    weight: &nalgebra::Vector3<f64>,
+    servos: &mut [controller::fixture::SliderServo; 3],
+    target: &nalgebra::Vector3<f64>,
+) {
+    let f = (hold - w.base_pose().translation.vector) * 2e4 - w.base_velocity() * 200.0 + weight;
+    w.set_base_force(&f);
+    let q = w.slider_positions();
+    let v = nalgebra::Vector3::from_fn(|i, _| servos[i].update(target[i], q[i], 1e-3));
+    w.set_drive_velocities(&v, 1e-3);
+    w.step();
+}
