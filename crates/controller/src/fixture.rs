@@ -88,6 +88,36 @@ pub struct TrackerMeasurement {
     pub bone: Option<Isometry3<f64>>,
 }
 
+/// What the guard is doing at a tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuardState {
+    /// The law's command passes unchanged.
+    Clear,
+    /// The command is lifted off the boundary.
+    Retracting,
+    /// The burr, where its encoders put it, is deeper than half the margin: the spindle is
+    /// stopped (the bone then holds the burr) while the command is lifted, until the burr is
+    /// three quarters of the margin clear.
+    TooDeep,
+    /// Tracking lost: the spindle is stopped and the robot holds.
+    TrackingLost,
+    /// A drive or encoder fault: the spindle is stopped and the robot holds (latched).
+    DriveFault,
+}
+
+impl GuardState {
+    /// 0–4 for plots.
+    pub fn level(&self) -> f64 {
+        match self {
+            GuardState::Clear => 0.0,
+            GuardState::Retracting => 1.0,
+            GuardState::TrackingLost => 2.0,
+            GuardState::DriveFault => 3.0,
+            GuardState::TooDeep => 4.0,
+        }
+    }
+}
+
 /// What the controller outputs each tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outputs {
@@ -105,7 +135,7 @@ pub struct Outputs {
     /// The spindle may run (a guard stops it when tracking is lost).
     pub spindle_on: bool,
     /// The safety guard's state, when a guard wraps the law.
-    pub guard: Option<crate::guard::GuardState>,
+    pub guard: Option<GuardState>,
     /// The guard's clearances (m) of the burr's lowest point above the boundary, where its
     /// encoders put it, in the guard's views: the tracker alone, the IMU fused with it, the
     /// law's estimate (NaN where a view is missing), when a guard wraps the law.
@@ -243,6 +273,14 @@ pub trait Controller {
     fn update(&mut self, inputs: &Inputs) -> Outputs;
     /// A short name for reports.
     fn name(&self) -> &'static str;
+    /// A copy of the law with its whole state (a run's snapshot).
+    fn clone_box(&self) -> Box<dyn Controller + Send>;
+}
+
+impl Clone for Box<dyn Controller + Send> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
 }
 
 /// Limits applied to every command.
@@ -383,6 +421,10 @@ impl Controller for Locked {
     }
     fn name(&self) -> &'static str {
         "locked"
+    }
+
+    fn clone_box(&self) -> Box<dyn Controller + Send> {
+        Box::new(self.clone())
     }
 }
 
@@ -719,6 +761,10 @@ impl Controller for VirtualFixture {
                 .filter(|_| (self.q_cmd - self.target_q).amax() < 1e-9),
         }
     }
+    fn clone_box(&self) -> Box<dyn Controller + Send> {
+        Box::new(self.clone())
+    }
+
     fn name(&self) -> &'static str {
         match &self.estimator {
             Some(Estimator::Predictive { .. }) => return "predictive fixture (Kalman)",

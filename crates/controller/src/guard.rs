@@ -26,41 +26,14 @@
 //! Like the laws it wraps, it sees measurements only.
 
 use crate::estimator::EstimatorParams;
+/// The guard's state lives with the outputs that carry it (so `fixture` needs nothing of
+/// `guard`).
+pub use crate::fixture::GuardState;
 use crate::fixture::{
     limit_command, CommandLimits, Controller, Estimate, Estimator, Inputs, Outputs, ToolModel,
 };
 use crate::handheld::HandheldGeometry;
 use nalgebra::{Point3, Vector3};
-
-/// What the guard is doing at a tick.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GuardState {
-    /// The law's command passes unchanged.
-    Clear,
-    /// The command is lifted off the boundary.
-    Retracting,
-    /// The burr, where its encoders put it, is deeper than half the margin: the spindle is
-    /// stopped (the bone then holds the burr) while the command is lifted, until the burr is
-    /// three quarters of the margin clear.
-    TooDeep,
-    /// Tracking lost: the spindle is stopped and the robot holds.
-    TrackingLost,
-    /// A drive or encoder fault: the spindle is stopped and the robot holds (latched).
-    DriveFault,
-}
-
-impl GuardState {
-    /// 0–4 for plots.
-    pub fn level(&self) -> f64 {
-        match self {
-            GuardState::Clear => 0.0,
-            GuardState::Retracting => 1.0,
-            GuardState::TrackingLost => 2.0,
-            GuardState::DriveFault => 3.0,
-            GuardState::TooDeep => 4.0,
-        }
-    }
-}
 
 /// The guard's settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,6 +64,7 @@ pub struct GuardParams {
 }
 
 /// A law with a guard around it.
+#[derive(Clone)]
 pub struct Guarded {
     inner: Box<dyn Controller + Send>,
     params: GuardParams,
@@ -421,6 +395,10 @@ impl Controller for Guarded {
 
     fn name(&self) -> &'static str {
         "guarded"
+    }
+
+    fn clone_box(&self) -> Box<dyn Controller + Send> {
+        Box::new(self.clone())
     }
 }
 
