@@ -18,14 +18,14 @@ fn repetition(c: &mut Criterion) {
         "paper_unassisted.toml",
         "teleop_haptic.toml",
     ] {
-        let s = surgbench::scenario::load(&root.join("scenarios").join(name)).unwrap();
+        let s = surgbench::compile::load(&root.join("scenarios").join(name)).unwrap();
         let model = surgbench::run::Model::compile(&s).unwrap();
         group.bench_function(format!("one repetition (10 s simulated), {name}"), |b| {
             b.iter(|| surgbench::run::run_once(&model, 1).unwrap())
         });
     }
     // The same repetition recorded to a rerun file (issue 4): the cost of recording.
-    let s = surgbench::scenario::load(&root.join("scenarios/paper_assisted.toml")).unwrap();
+    let s = surgbench::compile::load(&root.join("scenarios/paper_assisted.toml")).unwrap();
     let model = surgbench::run::Model::compile(&s).unwrap();
     let out = std::env::temp_dir().join(format!("surgbench-bench-{}.rrd", std::process::id()));
     let opts = surgbench::record::RecordOptions {

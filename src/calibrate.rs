@@ -11,9 +11,10 @@
 //! iteration σ ← σ · target / measured converges in a few rounds. The fit uses its own seeds,
 //! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it.
 
+use crate::compile::LoadedScenario;
 use crate::output::UserError;
 use crate::run::{Model, RunOptions};
-use crate::scenario::{ControllerKind, LoadedScenario};
+use crate::scenario::ControllerKind;
 use serde::Serialize;
 
 /// The paper's unassisted figures (SPEC §4).
@@ -64,13 +65,13 @@ pub fn calibrate(
     let mut sc = s.clone();
     sc.scenario.controller.kind = ControllerKind::Locked;
     sc.scenario.respiration.amplitude_m = 0.0;
-    // Compiled once; each round changes only the operator, which every run reads afresh.
+    // Compiled once; each round changes only the compiled operator, which every run reads
+    // afresh.
     let mut model = Model::compile(&sc)?;
     let mut out = Vec::new();
     for _ in 0..rounds {
         let r = crate::run::run_scenario(&model, CALIBRATION_SEED, repeats, opts, None)?;
-        let sc = &mut model.scenario;
-        let d = sc.scenario.operator.drift_rms_m;
+        let d = model.parts.operator.drift_rms_m;
         // The paper measured its errors with the tracker against the registered path: the fit
         // matches that measurement (the true errors where a run has no tracker record).
         let (depth, horizontal, combined) = match &r.as_tracked {
@@ -93,7 +94,7 @@ pub fn calibrate(
                 round.combined_mm
             ));
         }
-        let op = &mut sc.scenario.operator;
+        let op = &mut model.parts.operator;
         if round.horizontal_mm > 0.0 {
             op.drift_rms_m[1] *= PAPER_UNASSISTED_HORIZONTAL_MM / round.horizontal_mm;
         }

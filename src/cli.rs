@@ -891,7 +891,7 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
     let mut loaded: Vec<_> = a
         .files
         .iter()
-        .map(|f| crate::scenario::load(f))
+        .map(|f| crate::compile::load(f))
         .collect::<Result<_, _>>()?;
     if let Some(w) = a.world {
         for s in &mut loaded {
@@ -902,7 +902,7 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
         }
     }
     for s in &loaded {
-        crate::scenario::check_overrides(s, a.seed, a.repeats)?;
+        crate::compile::check_overrides(s, a.seed, a.repeats)?;
     }
     if a.record.is_some() && loaded.len() > 1 {
         return Err(UserError::input(
@@ -929,7 +929,7 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
     let plan: Vec<(u64, u32)> = models
         .iter()
         .map(|m| {
-            let sc = &m.scenario.scenario;
+            let sc = &m.loaded().scenario;
             (a.seed.unwrap_or(sc.seed), a.repeats.unwrap_or(sc.repeats))
         })
         .collect();
@@ -941,7 +941,7 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
     let bar = step_bar(total, !a.quiet && !a.json);
     let mut results = Vec::new();
     for (model, &(seed, repeats)) in models.iter().zip(&plan) {
-        let s = &model.scenario;
+        let s = model.loaded();
         bar.set_message(s.scenario.name.clone());
         let record = a
             .record
@@ -1103,12 +1103,12 @@ fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
             a.rounds, a.repeats
         )));
     }
-    let s = crate::scenario::load(&a.file)?;
+    let s = crate::compile::load(&a.file)?;
     // Check the files to be written before spending the calibration's time.
     let targets: Vec<(PathBuf, String)> = a
         .write
         .iter()
-        .map(|f| crate::scenario::load(f).map(|l| (f.clone(), l.text)))
+        .map(|f| crate::compile::load(f).map(|l| (f.clone(), l.text)))
         .collect::<Result<_, _>>()?;
     let steps = (s.scenario.duration_s * s.scenario.physics.rate_hz).round() as u64;
     let bar = step_bar(
@@ -1127,7 +1127,7 @@ fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
     let block = crate::calibrate::operator_block(&c);
     for (f, text) in &targets {
         let new = crate::calibrate::replace_block(text, &block);
-        crate::scenario::parse(f, new.clone())?;
+        crate::compile::parse(f, new.clone())?;
         write_atomic(f, new.as_bytes())?;
     }
     if a.json {

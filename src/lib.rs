@@ -22,6 +22,7 @@ pub mod analysis;
 pub mod bone;
 pub mod calibrate;
 pub mod cli;
+pub mod compile;
 pub mod convert;
 pub mod disturbance;
 pub mod experiment;

@@ -396,7 +396,7 @@ pub fn sections(keys: &[&Key]) -> Vec<&'static str> {
 }
 
 /// What [`check_structure`] found and kept.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct Structure {
     /// The document without the entries in error, with placeholders for required keys in
     /// error (so that the rest can still be deserialized and checked).

@@ -1,6 +1,7 @@
-//! The module graph of `src/`: no module imports another that imports it back, directly or
-//! through others (issue 9), and the run loop depends on neither the recorder nor the CLI
-//! (they are passed in).
+//! The module graphs of `src/` and of every crate under `crates/`: no module imports another
+//! that imports it back, directly or through others, the run loop depends on neither the
+//! recorder nor the CLI (they are passed in), and the scenario schema stands below the physics
+//! (it imports none of the world, the models, the bone or the meshes).
 //!
 //! The graph is read from the sources: every `crate::a::b`, `super::…`, `self::…` and
 //! `child::…` path names the longest module it reaches. Test modules (`tests.rs`, the inline
@@ -9,9 +10,23 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
+/// The crates' source folders: the bench's and each one under `crates/`.
+fn crate_roots() -> Vec<std::path::PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut out = vec![root.join("src")];
+    let mut crates: Vec<_> = std::fs::read_dir(root.join("crates"))
+        .unwrap()
+        .map(|e| e.unwrap().path().join("src"))
+        .filter(|p| p.is_dir())
+        .collect();
+    crates.sort();
+    out.extend(crates);
+    out
+}
+
 /// Module path ("run::tick"; the crate root is "crate") → its source without comments and
-/// test code.
-fn modules() -> BTreeMap<String, String> {
+/// test code, for the crate whose sources are in `src`.
+fn modules_of(src: &Path) -> BTreeMap<String, String> {
     fn walk(dir: &Path, prefix: &[String], out: &mut BTreeMap<String, String>) {
         let mut entries: Vec<_> = std::fs::read_dir(dir)
             .unwrap()
@@ -45,11 +60,7 @@ fn modules() -> BTreeMap<String, String> {
         }
     }
     let mut out = BTreeMap::new();
-    walk(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
-        &[],
-        &mut out,
-    );
+    walk(src, &[], &mut out);
     out
 }
 
@@ -142,9 +153,14 @@ fn paths(code: &str) -> Vec<(Option<char>, Vec<String>)> {
     out
 }
 
-/// The module graph: module → the modules its code refers to.
+/// The bench's module graph (`src/`).
 fn graph() -> BTreeMap<String, BTreeSet<String>> {
-    let mods = modules();
+    graph_of(&crate_roots()[0])
+}
+
+/// The module graph of the crate in `src`: module → the modules its code refers to.
+fn graph_of(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let mods = modules_of(src);
     let known: BTreeSet<&str> = mods.keys().map(String::as_str).collect();
     let parent = |m: &str| -> String {
         match m.rfind("::") {
@@ -263,9 +279,51 @@ fn the_module_graph_reads_the_sources() {
 
 #[test]
 fn no_module_imports_another_that_imports_it_back() {
+    let roots = crate_roots();
+    assert!(
+        roots.len() >= 2,
+        "the controller crate is read too: {roots:?}"
+    );
+    for src in roots {
+        let g = graph_of(&src);
+        assert!(g.len() > 3, "{} has modules: {g:?}", src.display());
+        if let Some(c) = find_cycle(&g) {
+            panic!("import cycle in {}: {}", src.display(), c.join(" → "));
+        }
+    }
+}
+
+#[test]
+fn the_controller_crate_graph_reads_its_sources() {
+    let src = &crate_roots()[1];
+    let g = graph_of(src);
+    for (from, to) in [("guard", "fixture"), ("teleop", "master")] {
+        assert!(
+            g.get(from).is_some_and(|d| d.contains(to)),
+            "{from} → {to} not found in {}; {from} → {:?}",
+            src.display(),
+            g.get(from)
+        );
+    }
+}
+
+#[test]
+fn the_scenario_schema_imports_no_physics() {
     let g = graph();
-    if let Some(c) = find_cycle(&g) {
-        panic!("import cycle: {}", c.join(" → "));
+    // Everything `scenario` reaches, transitively.
+    let mut seen = BTreeSet::new();
+    let mut todo = vec!["scenario".to_string()];
+    while let Some(n) = todo.pop() {
+        if seen.insert(n.clone()) {
+            todo.extend(g.get(&n).into_iter().flatten().cloned());
+        }
+    }
+    for banned in ["world", "models", "bone", "mesh"] {
+        let hit: Vec<&String> = seen
+            .iter()
+            .filter(|m| *m == banned || m.starts_with(&format!("{banned}::")))
+            .collect();
+        assert!(hit.is_empty(), "scenario reaches {hit:?}");
     }
 }
 
@@ -301,5 +359,27 @@ fn list_cycles() {
         eprintln!("cycle: {}", c.join(" → "));
         let (a, b) = (&c[c.len() - 2], &c[c.len() - 1]);
         g.get_mut(a).unwrap().remove(b);
+    }
+}
+
+#[test]
+fn a_run_reads_the_compiled_model_not_the_scenario() {
+    // The run's modules name the scenario's types (the law's kind) but never a loaded
+    // scenario, its sections or the model's provenance.
+    let mods = modules_of(&crate_roots()[0]);
+    let run: Vec<(&String, &String)> = mods
+        .iter()
+        .filter(|(m, _)| *m == "run" || m.starts_with("run::"))
+        .collect();
+    assert!(run.len() >= 5, "the run's modules: {:?}", run.len());
+    for (m, code) in run {
+        for banned in [
+            "LoadedScenario",
+            ".loaded()",
+            ".scenario.",
+            "scenario::Scenario",
+        ] {
+            assert!(!code.contains(banned), "{m} reads the scenario: `{banned}`");
+        }
     }
 }

@@ -300,7 +300,7 @@ fn diag_guard() {
     let seed: u64 = std::env::var("DIAG_SEED").unwrap().parse().unwrap();
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/scenarios/safety.toml");
-    let mut s = surgbench::scenario::load(&path).unwrap();
+    let mut s = surgbench::compile::load(&path).unwrap();
     s.scenario.controller.kind = kind;
     s.scenario.guard.enabled = true;
     if let Ok(x) = std::env::var("DIAG_MARGIN") {

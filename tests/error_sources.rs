@@ -7,9 +7,9 @@ use controller::asbuilt::AsBuilt;
 use controller::fixture::{home_q, Kinematics};
 use controller::handheld::HandheldGeometry;
 use nalgebra::Vector3;
+use surgbench::compile::LoadedScenario;
 use surgbench::experiment::{bench::Bench, calibration, positioning};
 use surgbench::run::{self, Model, RunOptions};
-use surgbench::scenario::LoadedScenario;
 use surgbench::sources::unit::{BuiltGeometry, Deviations};
 use surgbench::sources::{RegistrationSection, UnitSection, WorldKind};
 

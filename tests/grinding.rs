@@ -4,8 +4,9 @@
 
 use std::sync::OnceLock;
 use surgbench::calibrate::{PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM};
+use surgbench::compile::LoadedScenario;
 use surgbench::run::{self, RunResult, ScenarioResult};
-use surgbench::scenario::{ControllerKind, LoadedScenario};
+use surgbench::scenario::ControllerKind;
 
 mod common;
 use common::{load, run};

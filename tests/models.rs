@@ -620,7 +620,7 @@ fn model_command_writes_valid_files_and_rejects_bad_geometry() {
 /// must still be the user's, not the shipped ones.
 #[test]
 fn a_unit_as_built_keeps_the_drives_of_the_users_urdf() {
-    let shipped = surgbench::scenario::load(&repo().join("scenarios/paper_assisted.toml")).unwrap();
+    let shipped = surgbench::compile::load(&repo().join("scenarios/paper_assisted.toml")).unwrap();
     assert!(
         shipped.scenario.unit.has_deviations(),
         "the as-built path is the one tested"

@@ -5,20 +5,20 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use surgbench::compile;
 use surgbench::output::temp_path;
 use surgbench::record::{self, RecordOptions};
-use surgbench::scenario;
 
 mod common;
 
-fn short_scenario() -> scenario::LoadedScenario {
+fn short_scenario() -> compile::LoadedScenario {
     let mut s = common::load("paper_assisted.toml");
     s.scenario.duration_s = 2.0;
     s
 }
 
 /// A short teleoperated run: 1 s of `teleop_haptic` (after its 0.5 s of positioning).
-fn short_teleop_scenario() -> scenario::LoadedScenario {
+fn short_teleop_scenario() -> compile::LoadedScenario {
     let mut s = common::load("teleop_haptic.toml");
     s.scenario.duration_s = 1.0;
     s.scenario.repeats = 1;

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use surgbench::scenario;
+use surgbench::compile;
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("surgbench-replay-{}", std::process::id()));
@@ -44,9 +44,9 @@ fn offset_line() -> String {
 #[test]
 fn a_replayed_offset_shows_unassisted_and_is_removed_assisted() {
     let d = dir();
-    let locked = scenario::load(&scenario_with_replay(&d, "locked", &offset_line())).unwrap();
+    let locked = compile::load(&scenario_with_replay(&d, "locked", &offset_line())).unwrap();
     let fixture =
-        scenario::load(&scenario_with_replay(&d, "virtual_fixture", &offset_line())).unwrap();
+        compile::load(&scenario_with_replay(&d, "virtual_fixture", &offset_line())).unwrap();
     let u = surgbench::run::run_once(&surgbench::run::Model::compile(&locked).unwrap(), 1).unwrap();
     let a =
         surgbench::run::run_once(&surgbench::run::Model::compile(&fixture).unwrap(), 1).unwrap();
@@ -108,7 +108,7 @@ fn a_hand_that_leaves_the_path_span_flags_its_errors() {
         csv += &format!("{t},{x},0,0\n");
     }
     let f = scenario_with_replay(&d, "locked", &csv);
-    let s = scenario::load(&f).unwrap();
+    let s = compile::load(&f).unwrap();
     let r = surgbench::run::run_once(&surgbench::run::Model::compile(&s).unwrap(), 1).unwrap();
     assert_eq!(r.samples.path_expected, r.samples.steps, "{:?}", r.samples);
     assert!(r.samples.short, "{:?}", r.samples);
@@ -116,7 +116,7 @@ fn a_hand_that_leaves_the_path_span_flags_its_errors() {
     // The shipped replay of a whole pass is not flagged.
     let d2 = d.join("whole");
     std::fs::create_dir_all(&d2).unwrap();
-    let whole = scenario::load(&scenario_with_replay(&d2, "locked", &offset_line())).unwrap();
+    let whole = compile::load(&scenario_with_replay(&d2, "locked", &offset_line())).unwrap();
     let w = surgbench::run::run_once(&surgbench::run::Model::compile(&whole).unwrap(), 1).unwrap();
     assert!(!w.samples.short, "{:?}", w.samples);
     // The text report says so.

@@ -5,9 +5,10 @@
 mod common;
 
 use controller::guard::GuardState;
+use surgbench::compile::LoadedScenario;
 use surgbench::run::{self, Frame, Model, RunOptions};
 use surgbench::safety::faults::*;
-use surgbench::scenario::{ControllerKind, LoadedScenario};
+use surgbench::scenario::ControllerKind;
 
 /// The assisted scenario, shortened, with `kind`, the guard on and the tracker's own random
 /// occlusions off (so that only the injected faults occlude).
@@ -266,7 +267,7 @@ fn an_imu_bias_jump_does_not_push_the_burr_beyond_the_boundary() {
 fn locked_in_the_safety_scenario(imu: bool) -> LoadedScenario {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/scenarios/safety.toml");
-    let mut s = surgbench::scenario::load(&path).expect("the safety scenario loads");
+    let mut s = surgbench::compile::load(&path).expect("the safety scenario loads");
     s.scenario.controller.kind = ControllerKind::Locked;
     s.scenario.guard.enabled = true;
     s.scenario.guard.imu = imu;

@@ -2,7 +2,7 @@
 //! huge, tiny and negative ones, integers, strings, booleans, arrays, tables) in every key of
 //! the shipped scenarios.
 //!
-//! * In process, many cases: `scenario::parse` never panics, and what it accepts passes the
+//! * In process, many cases: `compile::parse` never panics, and what it accepts passes the
 //!   key's own range (the value the file holds is the value the run gets).
 //! * As a user runs it, fewer cases biased towards accepted values: every accepted file runs
 //!   (`surgbench run FILE --repeats 1 --quiet`, 0.02 s of simulation) to exit code 0, or 3 for
@@ -273,7 +273,7 @@ fn parse_never_panics_and_accepts_only_values_in_range() {
     runner
         .run(&case(3), |(scenario, key, value)| {
             let text = text_of(scenario, key, &value, false);
-            match surgbench::scenario::parse(&file, text.clone()) {
+            match surgbench::compile::parse(&file, text.clone()) {
                 Ok(loaded) => {
                     accepted.set(accepted.get() + 1);
                     // The value the run gets passes the key's own range.
@@ -380,7 +380,7 @@ fn accepted_values_run_without_a_crash() {
                 };
                 let text = text_of(scenario, key, &value, true);
                 let file = dir.join(format!("run{}.toml", runs.get()));
-                if surgbench::scenario::parse(&file, text.clone()).is_err() {
+                if surgbench::compile::parse(&file, text.clone()).is_err() {
                     return Ok(());
                 }
                 std::fs::write(&file, &text).unwrap();

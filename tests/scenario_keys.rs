@@ -140,7 +140,7 @@ fn the_documented_defaults_are_the_code_s() {
         m = models.display()
     );
     let dir = std::env::temp_dir();
-    let loaded = surgbench::scenario::parse(&dir.join("defaults.toml"), text).expect("valid");
+    let loaded = surgbench::compile::parse(&dir.join("defaults.toml"), text).expect("valid");
     let t = toml::Table::try_from(&loaded.scenario).unwrap();
     let mut checked = 0;
     for k in all_keys() {
@@ -198,7 +198,7 @@ fn every_shipped_scenario_is_valid() {
         "teleop_no_haptic.toml",
     ] {
         let path = common::scenario_path(name);
-        if let Err(e) = surgbench::scenario::load(&path) {
+        if let Err(e) = surgbench::compile::load(&path) {
             panic!("{name}: {e}");
         }
     }

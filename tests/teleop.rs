@@ -156,7 +156,7 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
     let mut s = load("teleop_haptic.toml");
     s.scenario.world = surgbench::sources::WorldKind::Ideal;
     let strong = 0.5; // N·m at the motor: 5 N·m at the joints, far above any demand here
-    fn capstan(s: &mut surgbench::scenario::LoadedScenario) -> &mut CapstanParams {
+    fn capstan(s: &mut surgbench::compile::LoadedScenario) -> &mut CapstanParams {
         &mut s.scenario.master.as_mut().unwrap().capstan
     }
     capstan(&mut s).max_motor_torque_nm = strong;

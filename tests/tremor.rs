@@ -11,7 +11,7 @@ use surgbench::sweep::summary::Stat;
 use surgbench::validate::insert;
 
 /// `paper_assisted.toml` with `controller.kind = kind` and the dotted keys of `overrides` set.
-fn variant(kind: &str, overrides: &[(&str, toml::Value)]) -> surgbench::scenario::LoadedScenario {
+fn variant(kind: &str, overrides: &[(&str, toml::Value)]) -> surgbench::compile::LoadedScenario {
     let file = common::scenario_path("paper_assisted.toml");
     let text = std::fs::read_to_string(&file).expect("shipped scenario reads");
     let mut doc: toml::Table = toml::from_str(&text).expect("shipped scenario parses");
@@ -23,10 +23,10 @@ fn variant(kind: &str, overrides: &[(&str, toml::Value)]) -> surgbench::scenario
     for (key, v) in overrides {
         insert(&mut doc, key, v.clone());
     }
-    surgbench::scenario::parse_table(&file, text, doc).expect("the variant is valid")
+    surgbench::compile::parse_table(&file, text, doc).expect("the variant is valid")
 }
 
-fn runs(s: &surgbench::scenario::LoadedScenario, seeds: &[u64]) -> Vec<RunResult> {
+fn runs(s: &surgbench::compile::LoadedScenario, seeds: &[u64]) -> Vec<RunResult> {
     let m = Model::compile(s).expect("compiles");
     seeds
         .par_iter()

@@ -1,9 +1,9 @@
 //! `surgbench experiment workspace|positioning|calibration`.
 
 use super::{calibration, positioning, workspace};
+use crate::compile::LoadedScenario;
 use crate::output::{print_json, UserError};
 use crate::run::Model;
-use crate::scenario::LoadedScenario;
 use clap::{Args, Subcommand};
 use controller::fixture::Kinematics;
 use rayon::prelude::*;
@@ -83,7 +83,7 @@ pub struct CalibrationArgs {
 }
 
 fn load(a: &UnitArgs) -> Result<LoadedScenario, UserError> {
-    let mut s = crate::scenario::load(&a.scenario)?;
+    let mut s = crate::compile::load(&a.scenario)?;
     if let Some(u) = a.unit {
         s.scenario.unit.seed = u;
     }
@@ -297,7 +297,7 @@ fn run_calibration(a: &CalibrationArgs) -> Result<(), UserError> {
     }
     crate::outln!(
         "kinematic calibration of unit {}: {} poses measured by a CMM (sd {} mm), Levenberg–Marquardt from the nominal kinematics ({}), residual RMS {:.4} mm",
-        model.scenario.scenario.unit.seed,
+        model.parts.unit.seed,
         id.poses,
         a.cmm_sd_mm,
         if id.converged { "converged" } else { "NOT converged" },

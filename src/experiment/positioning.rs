@@ -114,7 +114,7 @@ pub fn run_unit(
     }
     let ap: Vec<f64> = points.iter().map(|p| p.ap_mm).collect();
     let summary = Summary {
-        unit_seed: model.scenario.scenario.unit.seed,
+        unit_seed: model.parts.unit.seed,
         max_ap_mm: ap.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
         mean_ap_mm: ap.iter().sum::<f64>() / ap.len() as f64,
         min_ap_mm: ap.iter().cloned().fold(f64::INFINITY, f64::min),

@@ -108,7 +108,7 @@ fn limit(model: &Model, c: &Vector3<f64>, dir: &Vector3<f64>) -> (f64, String) {
 /// Runs the experiment on the unit of `model`; the tracker's frame noise comes from `seed`.
 pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let mut bench = Bench::new(model)?;
-    let tp = &model.scenario.scenario.tracker;
+    let tp = &model.parts.tracker;
     let bias = tp.bias_field();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut gauss = crate::disturbance::Gaussian::default();
@@ -186,7 +186,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     }
     let n = frames.max(1) as f64;
     Ok(Report {
-        unit_seed: model.scenario.scenario.unit.seed,
+        unit_seed: model.parts.unit.seed,
         axes,
         sphere: SphereTrace {
             radius_mm: SPHERE_RADIUS_MM,

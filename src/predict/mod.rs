@@ -172,7 +172,7 @@ pub fn run(
         return Err(UserError::input("--jobs = 0: must be at least 1"));
     }
     // Check the scenario before writing anything.
-    let loaded = crate::scenario::load(&a.file)?;
+    let loaded = crate::compile::load(&a.file)?;
     let scenario = std::fs::canonicalize(&a.file)
         .map_err(|e| UserError::input(format!("{}: {e}", a.file.display())))?;
     let out = a

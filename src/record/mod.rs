@@ -61,6 +61,6 @@ pub fn record_run(
     seed: u64,
     opts: &RecordOptions,
 ) -> Result<crate::run::RunResult, crate::output::UserError> {
-    let mut r = Recorder::new(&model.scenario, opts)?;
+    let mut r = Recorder::new(model.loaded(), opts)?;
     crate::run::run_observed(model, seed, &crate::run::RunOptions::default(), &mut r)
 }

@@ -2,9 +2,9 @@
 //! records).
 
 use super::layout::*;
+use crate::compile::LoadedScenario;
 use crate::output::{temp_path, UserError};
 use crate::run::{Frame, MasterFrame, Observer, RunResult, INTERRUPTED_CODE};
-use crate::scenario::LoadedScenario;
 use nalgebra::{Isometry3, Vector3};
 use re_chunk::TimeColumn;
 use rerun::{

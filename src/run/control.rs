@@ -2,8 +2,8 @@
 //! laws or the teleoperation law. It receives [`Measurements`] (sensor readings only) and
 //! returns [`Commands`], at the controller's declared rate.
 
-use super::model::{Mode, Model};
 use super::observe::Tick;
+use crate::compile::{Mode, Model};
 use crate::output::UserError;
 use crate::scenario::ControllerKind;
 use controller::estimator::{EstimatorParams, ImuSample};
@@ -65,28 +65,13 @@ pub struct Commands {
     pub velocity_offset: Option<Vector3<f64>>,
 }
 
-/// What the estimators of `model`'s laws assume of their sensors: the tracker's and the IMU's
-/// data-sheet figures as the scenario gives them, and the controller's model priors.
+/// What the estimators of `model`'s laws assume of their sensors (compiled with the model).
 pub fn estimator_params(model: &Model) -> EstimatorParams {
-    let sc = &model.scenario.scenario;
-    let (tr, imu, c) = (&sc.tracker, &sc.imu, &sc.controller);
-    EstimatorParams {
-        position_sd_m: tr.dynamic_noise_sd_m.max(1e-6),
-        rotation_sd_rad: tr.rotation_noise_sd_rad.max(1e-6),
-        accel_psd: c.accel_psd,
-        angular_accel_psd: c.angular_accel_psd,
-        bone_accel_psd: c.bone_accel_psd,
-        bone_angular_accel_psd: c.bone_angular_accel_psd,
-        max_horizon_s: c.horizon_s,
-        gyro_noise: imu.gyro_noise().max(1e-7),
-        accel_noise: imu.accel_noise().max(1e-6),
-        gyro_bias_sd: imu.gyro_bias_sd().max(1e-9),
-        accel_bias_sd: imu.accel_bias_sd().max(1e-8),
-        bias_time_s: imu.bias_time_s,
-    }
+    model.parts.estimator
 }
 
 /// The law in the loop.
+#[derive(Clone)]
 pub enum Control {
     /// One of the handheld robot's laws.
     Handheld(Box<dyn Controller + Send>),
@@ -103,8 +88,8 @@ impl Control {
         };
         let (g, limits) = (&model.geometry, model.limits);
         let est = estimator_params(model);
-        let horizon = model.scenario.scenario.controller.horizon_s;
-        let cutoff = model.scenario.scenario.controller.tremor_cutoff_hz;
+        let horizon = model.parts.horizon_s;
+        let cutoff = model.parts.tremor_cutoff_hz;
         let law: Box<dyn Controller + Send> = match kind {
             ControllerKind::Locked => Box::new(Locked::new(g)),
             ControllerKind::VirtualFixture => {
@@ -127,7 +112,7 @@ impl Control {
             ),
             ControllerKind::Teleoperation => unreachable!("a teleoperated model has Mode::Teleop"),
         };
-        let gs = &model.scenario.scenario.guard;
+        let gs = &model.parts.guard;
         Control::Handheld(if gs.enabled {
             let params = GuardParams {
                 margin_m: gs.margin_mm * 1e-3,

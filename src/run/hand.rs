@@ -12,6 +12,7 @@ use crate::world::master::MasterWorld;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 
 /// Where the intended trajectory comes from.
+#[derive(Clone)]
 pub enum Intent {
     /// The operator model (it reacts to what it sees).
     Operator(Box<Operator>),
@@ -42,6 +43,7 @@ impl Intent {
 }
 
 /// What the hand holds.
+#[derive(Clone)]
 pub enum Grip {
     /// The handheld robot's base: the intended trajectory is P_N's in the task frame at the
     /// bone's rest pose `task_world`; the hand carries the tool's weight `gravity` (N) and its
@@ -70,6 +72,7 @@ pub enum Grip {
 }
 
 /// The surgeon's hand.
+#[derive(Clone)]
 pub struct Hand {
     /// The intended trajectory.
     pub intent: Intent,

@@ -32,15 +32,14 @@
 
 pub mod control;
 pub mod hand;
-pub mod model;
 pub mod observe;
 pub mod options;
 pub mod plant;
 pub mod sensing;
 pub mod tick;
 
-pub use crate::scenario::{planned_path, task_frame};
-pub use model::{Model, Seeds, POSITIONING_S};
+pub use crate::compile::{planned_path, task_frame};
+pub use crate::compile::{Model, Seeds, POSITIONING_S};
 pub use observe::{
     Frame, JointErrorReport, MasterFrame, Observer, RunResult, Samples, ScenarioResult,
     TeleopMetrics, Tick, TrackedSummary, Unobserved,
@@ -49,7 +48,7 @@ pub use options::{
     diverged_error, interrupted_error, RunOptions, DIVERGED_CODE, INTERRUPTED_CODE, NEVER,
     UNSTABLE_M,
 };
-pub use tick::run_observed;
+pub use tick::{run_observed, RunState};
 
 use crate::metrics::MeanSd;
 use crate::output::UserError;
@@ -112,10 +111,9 @@ fn summary(model: &Model, runs: Vec<RunResult>) -> ScenarioResult {
     let pick = |f: fn(&RunResult) -> f64| -> MeanSd {
         MeanSd::of(&runs.iter().map(f).collect::<Vec<_>>())
     };
-    let sc = &model.scenario.scenario;
     ScenarioResult {
-        scenario: sc.name.clone(),
-        controller: format!("{:?}", sc.controller.kind),
+        scenario: model.name.clone(),
+        controller: format!("{:?}", model.controller_kind()),
         depth_mm: pick(|r| r.errors.depth_mm),
         horizontal_mm: pick(|r| r.errors.horizontal_mm),
         combined_mm: pick(|r| r.errors.combined_mm),

@@ -339,6 +339,7 @@ impl<F: FnMut(&Frame<'_>)> Observer for F {
 }
 
 /// The metrics observer: accumulates the run's [`RunResult`] from its frames.
+#[derive(Clone)]
 pub struct Metrics {
     acc: ErrorAccumulator,
     safety: SafetyMonitor,
@@ -371,7 +372,7 @@ pub struct Metrics {
 type Trajectories = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, f64);
 
 /// The master's accumulators.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct TeleopTally {
     m: TeleopMetrics,
     haptic_saturated: usize,

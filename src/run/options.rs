@@ -1,7 +1,7 @@
 //! What a run is given by its caller ([`RunOptions`]) and how it can end other than with a
 //! result: interrupted, or diverged.
 
-use super::model::Model;
+use crate::compile::Model;
 use crate::output::UserError;
 use std::sync::atomic::AtomicBool;
 

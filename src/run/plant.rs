@@ -2,10 +2,10 @@
 //! the master arm), their actuators (slider drives and position loops, capstans), the bone and
 //! the cutting model. It is the only part that holds the simulation's true state.
 
-use super::model::{Mode, Model};
 use crate::actuators::capstan::Capstan;
 use crate::actuators::servo::PositionLoops;
 use crate::bone::{Bone, Cut, CuttingForce};
+use crate::compile::{Mode, Model};
 use crate::output::UserError;
 use crate::world::handheld::HandheldWorld;
 use crate::world::master::MasterWorld;
@@ -34,6 +34,7 @@ const WRIST_STIFFNESS: f64 = 1e5;
 const WRIST_DAMPING: f64 = 632.5;
 
 /// The master arm with its capstan drives.
+#[derive(Clone)]
 pub struct MasterPlant {
     /// The master's rapier world.
     pub world: MasterWorld,
@@ -55,7 +56,7 @@ impl MasterPlant {
         let master_urdf = &tm.urdf.path;
         let mut world = MasterWorld::from_urdf(&tm.urdf, &Isometry3::identity(), &tm.solver)
             .map_err(|e| {
-                super::model::model_error(&model.scenario, "master.urdf", master_urdf, e)
+                crate::compile::model::model_error(model.file(), "master.urdf", master_urdf, e)
             })?;
         world.add_handle_mass(hand_mass_kg);
         let theta6 = with_wrist_held(&theta0);
@@ -92,6 +93,7 @@ impl MasterPlant {
 }
 
 /// The plant of one repetition.
+#[derive(Clone)]
 pub struct Plant {
     /// The handheld robot (or the slave) and the bone's kinematic body.
     pub robot: HandheldWorld,
@@ -122,7 +124,6 @@ impl Plant {
     /// The robot of `model`, its burr at home at `home_burr_world`, with a fresh copy of the
     /// bone.
     pub fn new(model: &Model, home_burr_world: &Point3<f64>) -> Result<Plant, UserError> {
-        let s = &model.scenario;
         let robot = HandheldWorld::from_urdf(
             &model.robot,
             &model.geometry,
@@ -130,18 +131,20 @@ impl Plant {
             &model.solver,
             &model.drive,
         )
-        .map_err(|e| super::model::model_error(s, "robot.urdf", &s.urdf_path, e))?;
-        let servo = &s.scenario.servo;
+        .map_err(|e| {
+            crate::compile::model::model_error(model.file(), "robot.urdf", &model.robot_urdf, e)
+        })?;
+        let p = &model.parts;
         Ok(Plant {
             robot,
-            loops: PositionLoops::new(servo.kp_per_s, servo.kd, model.drive.max_speed_m_s),
+            loops: PositionLoops::new(p.servo_kp_per_s, p.servo_kd, model.drive.max_speed_m_s),
             bone: model.bone.clone(),
             cutting: CuttingForce::new(model.cutting),
             contact_stiffness_n_per_m: model.contact_stiffness_n_per_m,
             contact_friction: model.cutting.friction_coefficient,
             patch: None,
             master: None,
-            compliance: s.scenario.unit.deflects().then(|| s.scenario.unit.clone()),
+            compliance: p.unit.deflects().then(|| p.unit.clone()),
         })
     }
 

@@ -39,6 +39,7 @@ impl MasterEncoders {
 }
 
 /// Every sensor of a repetition.
+#[derive(Clone)]
 pub struct Sensors {
     /// The optical tracker of the robot base's and the bone's markers (handheld runs).
     pub tracker: Option<Tracker>,

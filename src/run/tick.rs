@@ -3,20 +3,20 @@
 
 use super::control::{Commands, Control, MasterMeasurements, Measurements};
 use super::hand::{Grip, Hand, Intent};
-use super::model::{Mode, Model, Seeds};
 use super::observe::{ControlState, Frame, MasterFrame, Metrics, Observer, RunResult};
 use super::options::{
     diverged_error, interrupted_error, RunOptions, UNSTABLE_M, UNSTABLE_RANGE_RAD,
 };
-use super::plant::{with_wrist_held, MasterPlant, Plant};
+use super::plant::{MasterPlant, Plant};
 use super::sensing::{MasterEncoders, Sensors};
+use crate::compile::{Mode, Model, Seeds};
 use crate::disturbance::{Operator, Respiration};
 use crate::output::UserError;
 use crate::safety::faults::{kind, Faults};
 use crate::scenario::{param_error, ControllerKind};
 use crate::sensors::imu::Imu;
 use crate::sensors::Tracker;
-use controller::fixture::PlannedPath;
+use controller::fixture::{PlannedPath, ToolModel};
 use controller::master as mk;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::RigidBodyHandle;
@@ -35,6 +35,7 @@ const PROGRESS_EVERY: usize = 250;
 
 /// Watches every body of the worlds after each step: a non-finite pose, a body far from its
 /// start or open loops stop the run as diverged.
+#[derive(Clone)]
 struct Guard {
     /// Name (the first link of the body, by name), body and start position, per world.
     bodies: [Vec<(String, RigidBodyHandle, Vector3<f64>)>; 2],
@@ -156,177 +157,300 @@ fn run(
     opts: &RunOptions<'_>,
     observer: &mut dyn Observer,
 ) -> Result<RunResult, UserError> {
-    let wall = std::time::Instant::now();
-    let s = &model.scenario;
-    let sc = &s.scenario;
-    let seeds = Seeds::of(seed);
-    let rates = model.rates;
-    let dt = rates.dt;
-    let radius = model.burr_radius_m;
-    let teleop = match &model.mode {
-        Mode::Teleop(tm) => Some(tm.as_ref()),
-        Mode::Handheld(_) => None,
-    };
-
-    // The operator: the model (in hand space when teleoperated) or a replayed trajectory.
-    let operator_params = teleop.map_or(&sc.operator, |tm| &tm.operator).clone();
-    let intent = match &s.hand_replay {
-        Some(r) => Intent::Replay(r.clone()),
-        None => Intent::Operator(Box::new(
-            Operator::new(operator_params.for_trial(seeds.trial), seeds.operator)
-                .map_err(|e| param_error(&s.file, "operator", &e))?,
-        )),
-    };
-    let respiration = Respiration::new(sc.respiration.clone(), seeds.respiration)
-        .map_err(|e| param_error(&s.file, "respiration", &e))?;
-
-    // The trial's registration: the path as the probe picked it (what the controller follows
-    // and the paper's metric measures against) and the pivot calibration's tool.
-    let reg = crate::sources::Registration::draw(&sc.registration, seeds.registration);
-    let registered = PlannedPath {
-        q1: model.path.q1 + reg.q1,
-        q2: model.path.q2 + reg.q2,
-    };
-    let tool = model.tool_model(&reg.pivot);
-    let registered_task_inv = crate::scenario::task_frame(&registered).inverse();
-
-    // Data: the plant, the hand on it, the sensors and the controller.
-    let bone_home = Isometry3::identity();
-    let (mut plant, mut hand, mut sensors, mut control);
-    match teleop {
-        None => {
-            let task0_world = bone_home * model.task_in_bone;
-            let start = Hand::new(intent, sc.hand);
-            // The operator starts with the reference point at Q₁ plus its start offset.
-            let home_world = task0_world * Point3::from(start.start());
-            plant = Plant::new(model, &home_world)?;
-            plant.robot.add_hand_mass(sc.hand.mass_kg);
-            let total_mass = plant.robot.total_mass();
-            let p_home_base = plant.robot.burr_in_base();
-            hand = start.hold(Grip::Base {
-                task_world: task0_world,
-                mass_kg: total_mass,
-                gravity: Vector3::new(0.0, 0.0, 9.81 * total_mass),
-                p_home_base,
-            });
-            let tracker = match &model.tracker_bias {
-                Some(bias) => Tracker::with_bias(sc.tracker.clone(), seeds.tracker, bias.clone()),
-                None => Tracker::new(sc.tracker.clone(), seeds.tracker),
-            }
-            .map_err(|e| param_error(&s.file, "tracker", &e))?;
-            // The handle's IMU, for the law that fuses it and for a guard that does.
-            let imu = (matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
-                || (sc.guard.enabled && sc.guard.imu))
-                .then(|| Imu::new(sc.imu.clone(), seeds.imu));
-            let faults = Faults::draw(&sc.faults, sc.duration_s, seeds.faults);
-            sensors = Sensors::new(Some(tracker), model.encoder, None).with(imu, faults);
-            control = Control::handheld(model, registered, tool);
-        }
-        Some(tm) => {
-            hand = Hand::new(intent, sc.hand).hold(Grip::Handle {
-                origin: tm.hand_origin,
-                rotation: tm.hand_rotation,
-                mass_kg: sc.hand.mass_kg,
-            });
-            // The slave: the handheld mechanism on a fixed mount, home burr at the path's middle.
-            plant = Plant::new(model, &tm.mapping.slave_ref)?;
-            plant.robot.fix_base();
-            let start = hand.start_point();
-            let theta0 = mk::ik_position(&tm.geometry, &start.coords).map_err(|e| {
-                UserError::input(format!(
-                    "{}: master.reference_deg: the path's start maps outside the master's \
-                     reach: {e}",
-                    s.file.display()
-                ))
-            })?;
-            let theta6 = with_wrist_held(&theta0);
-            if !mk::within_ranges(&theta6) {
-                return Err(UserError::input(format!(
-                    "{}: master.reference_deg: the path's start maps outside Table 1's joint \
-                     ranges (θ1..θ3 = {:.1}°, {:.1}°, {:.1}°)",
-                    s.file.display(),
-                    theta0[0].to_degrees(),
-                    theta0[1].to_degrees(),
-                    theta0[2].to_degrees()
-                )));
-            }
-            let master = MasterPlant::new(model, theta0, sc.hand.mass_kg)?;
-            let gravity = master.world.gravity_model();
-            plant.master = Some(master);
-            sensors = Sensors::new(
-                None,
-                model.encoder,
-                Some(MasterEncoders {
-                    wrist_resolution_rad: tm.wrist_encoder_resolution_rad(),
-                }),
-            );
-            control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
-        }
+    let mut state = RunState::start(model, seed, observer.reads_bodies())?;
+    while !state.is_done(model) {
+        state.step(model, opts, observer)?;
     }
-    plant.robot.keep_bodies_in_step(observer.reads_bodies());
-    let guard = Guard::new(&plant);
-    let p_home_base = plant.robot.burr_in_base();
-    let mut metrics = Metrics::new(
-        model.path_len_m,
-        model.geometry,
-        teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
-        model.path_samples_expected,
-    );
-    // The paper's protocol: the trajectory as the tracker records it (its frames of the base
-    // and bone markers, the believed tool at the encoders' slider positions when the frame was
-    // taken), against the registered path.
-    if teleop.is_none() {
-        metrics.enable_tracked((registered.q2 - registered.q1).norm());
-        metrics.enable_spectrum(rates.steps, dt);
+    Ok(state.finish(model, opts))
+}
+
+/// What the parts hand on from one tick to the next: the commands in force, the forces of the
+/// last step, the display.
+#[derive(Clone, Debug)]
+struct Carry {
+    /// The slider commands the drives hold.
+    q_cmd: Vector3<f64>,
+    /// The spindle as the controller allows it (a guard stops it).
+    spindle: bool,
+    /// The drives' velocity offsets in force.
+    v_offset: Option<Vector3<f64>>,
+    /// What the controller did at its last tick (for the observers).
+    control_state: ControlState,
+    /// The deviation display shown to the operator.
+    display: Option<Vector3<f64>>,
+    /// The master's motor torques in force.
+    tau_cmd: [f64; 3],
+    /// The haptic force rendered on the master.
+    haptic_force: Vector3<f64>,
+    /// The slave's target (teleoperated runs).
+    slave_target: Point3<f64>,
+    /// The last step's force on the tool (the tool's force sensor reads it: the cutting
+    /// model's and a resting burr's push from the bone).
+    f_cut: Vector3<f64>,
+    /// The cutting model's share alone, the load the handheld operator learns: a stopped
+    /// burr's rest on the bone is a wall, not a load (learning the wall's reaction integrates
+    /// the grip's pull into an ever harder push that flings the tool when the wall gives way).
+    f_load: Vector3<f64>,
+    /// The force feedback the teleoperated operator adapts to.
+    f_feedback: Vector3<f64>,
+}
+
+/// Everything one repetition carries from tick to tick (MuJoCo's `mjData` beside the
+/// [`Model`]'s `mjModel`): the plant's true state, the hand, the sensors, the controller, the
+/// guard and the metrics. The model is shared and never changes; a state can be cloned at any
+/// step (a snapshot) and stepped on from there to the same bytes as the run it was taken from.
+#[derive(Clone)]
+pub struct RunState {
+    seed: u64,
+    /// The next physics step (positioning steps included).
+    k: usize,
+    /// The run stopped early (an unstable haptic loop): no further step.
+    stopped: bool,
+    respiration: Respiration,
+    /// The registered path's task frame, inverted (the tracker's record is measured in it).
+    registered_task_inv: Isometry3<f64>,
+    /// The tool the controller believes in.
+    tool: ToolModel,
+    plant: Plant,
+    hand: Hand,
+    sensors: Sensors,
+    control: Control,
+    guard: Guard,
+    /// The burr in the base frame at home.
+    p_home_base: Point3<f64>,
+    metrics: Metrics,
+    carry: Carry,
+    last_progress: usize,
+    /// Wall clock: the repetition's start and its measured phase's (`run --timing`).
+    wall: std::time::Instant,
+    measured_from: Option<std::time::Instant>,
+}
+
+impl RunState {
+    /// The state of repetition `seed` of `model` before its first step. `keep_bodies`: the
+    /// robot's rapier bodies follow a reduced chain at every step (for an observer that reads
+    /// them).
+    pub fn start(model: &Model, seed: u64, keep_bodies: bool) -> Result<RunState, UserError> {
+        let wall = std::time::Instant::now();
+        let p = &model.parts;
+        let file = model.file();
+        let seeds = Seeds::of(seed);
+        let rates = model.rates;
+        let dt = rates.dt;
+        let teleop = model.teleop();
+
+        // The operator: the model (in hand space when teleoperated) or a replayed trajectory.
+        let operator_params = teleop.map_or(&p.operator, |tm| &tm.operator).clone();
+        let intent = match &p.replay {
+            Some(r) => Intent::Replay(r.clone()),
+            None => Intent::Operator(Box::new(
+                Operator::new(operator_params.for_trial(seeds.trial), seeds.operator)
+                    .map_err(|e| param_error(file, "operator", &e))?,
+            )),
+        };
+        let respiration = Respiration::new(p.respiration.clone(), seeds.respiration)
+            .map_err(|e| param_error(file, "respiration", &e))?;
+
+        // The trial's registration: the path as the probe picked it (what the controller
+        // follows and the paper's metric measures against) and the pivot calibration's tool.
+        let reg = crate::sources::Registration::draw(&p.registration, seeds.registration);
+        let registered = PlannedPath {
+            q1: model.path.q1 + reg.q1,
+            q2: model.path.q2 + reg.q2,
+        };
+        let tool = model.tool_model(&reg.pivot);
+        let registered_task_inv = crate::compile::task_frame(&registered).inverse();
+
+        // Data: the plant, the hand on it, the sensors and the controller.
+        let bone_home = Isometry3::identity();
+        let (mut plant, hand, sensors, control);
+        match teleop {
+            None => {
+                let task0_world = bone_home * model.task_in_bone;
+                let start = Hand::new(intent, p.hand);
+                // The operator starts with the reference point at Q₁ plus its start offset.
+                let home_world = task0_world * Point3::from(start.start());
+                plant = Plant::new(model, &home_world)?;
+                plant.robot.add_hand_mass(p.hand.mass_kg);
+                let total_mass = plant.robot.total_mass();
+                let p_home_base = plant.robot.burr_in_base();
+                hand = start.hold(Grip::Base {
+                    task_world: task0_world,
+                    mass_kg: total_mass,
+                    gravity: Vector3::new(0.0, 0.0, 9.81 * total_mass),
+                    p_home_base,
+                });
+                let tracker = match &model.tracker_bias {
+                    Some(bias) => {
+                        Tracker::with_bias(p.tracker.clone(), seeds.tracker, bias.clone())
+                    }
+                    None => Tracker::new(p.tracker.clone(), seeds.tracker),
+                }
+                .map_err(|e| param_error(file, "tracker", &e))?;
+                // The handle's IMU, for the law that fuses it and for a guard that does.
+                let imu = (matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
+                    || (p.guard.enabled && p.guard.imu))
+                    .then(|| Imu::new(p.imu.clone(), seeds.imu));
+                let faults = Faults::draw(&p.faults, p.duration_s, seeds.faults);
+                sensors = Sensors::new(Some(tracker), model.encoder, None).with(imu, faults);
+                control = Control::handheld(model, registered, tool);
+            }
+            Some(tm) => {
+                hand = Hand::new(intent, p.hand).hold(Grip::Handle {
+                    origin: tm.hand_origin,
+                    rotation: tm.hand_rotation,
+                    mass_kg: p.hand.mass_kg,
+                });
+                // The slave: the handheld mechanism on a fixed mount, home burr at the path's
+                // middle.
+                plant = Plant::new(model, &tm.mapping.slave_ref)?;
+                plant.robot.fix_base();
+                let theta0 = crate::compile::master_start(&tm.geometry, &hand.start_point())
+                    .map_err(|why| {
+                        UserError::input(format!(
+                            "{}: master.reference_deg: with seed {seed} the hand starts {why}",
+                            file.display()
+                        ))
+                    })?;
+                let master = MasterPlant::new(model, theta0, p.hand.mass_kg)?;
+                let gravity = master.world.gravity_model();
+                plant.master = Some(master);
+                sensors = Sensors::new(
+                    None,
+                    model.encoder,
+                    Some(MasterEncoders {
+                        wrist_resolution_rad: tm.wrist_encoder_resolution_rad(),
+                    }),
+                );
+                control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
+            }
+        }
+        plant.robot.keep_bodies_in_step(keep_bodies);
+        let guard = Guard::new(&plant);
+        let p_home_base = plant.robot.burr_in_base();
+        let mut metrics = Metrics::new(
+            model.path_len_m,
+            model.geometry,
+            teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
+            model.path_samples_expected,
+        );
+        // The paper's protocol: the trajectory as the tracker records it (its frames of the base
+        // and bone markers, the believed tool at the encoders' slider positions when the frame
+        // was taken), against the registered path.
+        if teleop.is_none() {
+            metrics.enable_tracked((registered.q2 - registered.q1).norm());
+            metrics.enable_spectrum(rates.steps, dt);
+        }
+        let carry = Carry {
+            q_cmd: controller::fixture::home_q(&model.geometry),
+            spindle: true,
+            v_offset: None,
+            control_state: ControlState::default(),
+            display: None,
+            tau_cmd: plant
+                .master
+                .as_ref()
+                .map(|m| m.start_torque)
+                .unwrap_or([0.0; 3]),
+            haptic_force: Vector3::zeros(),
+            slave_target: teleop.map_or(Point3::origin(), |tm| tm.mapping.slave_ref),
+            f_cut: Vector3::zeros(),
+            f_load: Vector3::zeros(),
+            f_feedback: Vector3::zeros(),
+        };
+        Ok(RunState {
+            seed,
+            k: 0,
+            stopped: false,
+            respiration,
+            registered_task_inv,
+            tool,
+            plant,
+            hand,
+            sensors,
+            control,
+            guard,
+            p_home_base,
+            metrics,
+            carry,
+            last_progress: 0,
+            wall,
+            measured_from: None,
+        })
     }
 
-    // State carried from tick to tick.
-    let mut q_cmd = controller::fixture::home_q(&model.geometry);
-    // The spindle as the controller allows it (a guard stops it), and the guard's state.
-    let mut spindle = true;
-    let mut v_offset: Option<Vector3<f64>> = None;
-    let mut control_state = ControlState::default();
-    let mut display: Option<Vector3<f64>> = None;
-    let mut tau_cmd = plant
-        .master
-        .as_ref()
-        .map(|m| m.start_torque)
-        .unwrap_or([0.0; 3]);
-    let mut haptic_force = Vector3::zeros();
-    let mut slave_target = teleop.map_or(Point3::origin(), |tm| tm.mapping.slave_ref);
-    // The last step's force on the tool (the tool's force sensor reads it: the cutting model's
-    // and a resting burr's push from the bone) and the force feedback the teleoperated
-    // operator adapts to.
-    let mut f_cut = Vector3::zeros();
-    // The cutting model's share alone, the load the handheld operator learns: a stopped burr's
-    // rest on the bone is a wall, not a load (learning the wall's reaction integrates the grip's
-    // pull into an ever harder push that flings the tool when the wall gives way).
-    let mut f_load = Vector3::zeros();
-    let mut f_feedback = Vector3::zeros();
-    let mut last_progress = 0;
-    let held_body = if teleop.is_some() { "link5" } else { "base" };
-    let assisted = !matches!(model.mode, Mode::Handheld(ControllerKind::Locked));
+    /// The physics steps taken (positioning steps included).
+    pub fn steps_taken(&self) -> usize {
+        self.k
+    }
 
-    let mut measured_from = None;
-    for k in 0..rates.total_steps() {
+    /// Whether the repetition has ended: every step taken, or stopped early.
+    pub fn is_done(&self, model: &Model) -> bool {
+        self.stopped || self.k >= model.rates.total_steps()
+    }
+
+    /// Steps on until `k` steps are taken or the repetition ends.
+    pub fn run_to(
+        &mut self,
+        model: &Model,
+        k: usize,
+        opts: &RunOptions<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<(), UserError> {
+        while self.k < k && !self.is_done(model) {
+            self.step(model, opts, observer)?;
+        }
+        Ok(())
+    }
+
+    /// The repetition's result (the progress bar completed).
+    pub fn finish(self, model: &Model, opts: &RunOptions<'_>) -> RunResult {
+        if let Some(p) = opts.progress {
+            p.inc((model.rates.total_steps() - self.last_progress) as u64);
+        }
+        self.metrics
+            .result(self.seed, &self.plant.bone, self.wall, self.measured_from)
+    }
+
+    /// One tick (one physics step), its parts in the order of the module documentation.
+    pub fn step(
+        &mut self,
+        model: &Model,
+        opts: &RunOptions<'_>,
+        observer: &mut dyn Observer,
+    ) -> Result<(), UserError> {
+        let k = self.k;
+        let seed = self.seed;
+        let rates = model.rates;
+        let dt = rates.dt;
+        let radius = model.burr_radius_m;
+        let teleop = model.teleop();
+        let bone_home = Isometry3::identity();
+        let held_body = if teleop.is_some() { "link5" } else { "base" };
+        let assisted = !matches!(model.mode, Mode::Handheld(ControllerKind::Locked));
+        let c = &mut self.carry;
+        let plant = &mut self.plant;
+        let sensors = &mut self.sensors;
+        let metrics = &mut self.metrics;
+
         if k == rates.pre_steps {
-            measured_from = Some(std::time::Instant::now());
+            self.measured_from = Some(std::time::Instant::now());
         }
         if opts.interrupt.load(Ordering::Relaxed) {
             return Err(interrupted_error());
         }
-        if k - last_progress >= PROGRESS_EVERY {
+        if k - self.last_progress >= PROGRESS_EVERY {
             if let Some(p) = opts.progress {
-                p.inc((k - last_progress) as u64);
+                p.inc((k - self.last_progress) as u64);
             }
-            last_progress = k;
+            self.last_progress = k;
         }
         let measuring = k >= rates.pre_steps;
         let t = (k as f64 - rates.pre_steps as f64) * dt;
         // 1. Respiration moves the bone (and the path drawn on it).
         let bone_pose = if teleop.is_none() {
             let pose = Isometry3::from_parts(
-                Translation3::from(respiration.displacement(t)),
+                Translation3::from(self.respiration.displacement(t)),
                 UnitQuaternion::identity(),
             ) * bone_home;
             plant.robot.set_bone_pose(&pose);
@@ -345,17 +469,17 @@ fn run(
         let action = match &mut plant.master {
             None => {
                 let perceived = if assisted {
-                    display.map(|d| task_world.rotation.inverse() * d)
+                    c.display.map(|d| task_world.rotation.inverse() * d)
                 } else {
                     let e = task_world.inverse() * burr;
                     Some(Vector3::new(0.0, e.y, e.z))
                 };
-                hand.push_base(
+                self.hand.push_base(
                     t,
                     dt,
                     perceived,
-                    &f_load,
-                    measuring && model.spindle_on && !spindle,
+                    &c.f_load,
+                    measuring && model.spindle_on && !c.spindle,
                     &mut plant.robot,
                 )
             }
@@ -367,15 +491,16 @@ fn run(
                     let scale = teleop.map_or(1.0, |tm| tm.mapping.scale);
                     Some(Vector3::new(0.0, e.y, e.z) * scale)
                 });
-                hand.push_handle(t, dt, seen, &f_feedback, &mut m.world)
+                self.hand
+                    .push_handle(t, dt, seen, &c.f_feedback, &mut m.world)
             }
         };
         // 3. The tracker, at its own frame times.
-        let tracked = sensors.track(t, &plant.robot.base_pose(), &bone_pose, &plant);
+        let tracked = sensors.track(t, &plant.robot.base_pose(), &bone_pose, plant);
         let sample = tracked.map(|(smp, _)| smp);
         if let (true, Some((smp, Some(q)))) = (measuring, tracked) {
-            if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, tool.burr(&q)) {
-                let task = registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
+            if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, self.tool.burr(&q)) {
+                let task = self.registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
                 metrics.observe_tracked([task.x, task.y, task.z]);
             }
         }
@@ -383,20 +508,20 @@ fn run(
         let angles = plant.master.as_ref().map(|m| m.world.joint_angles());
         // 4. Controller and servo at the controller's rate: measurements in, commands out.
         let tick = if rates.servo.due(k) {
-            let sliders = sensors.slider_encoders(&plant, t);
+            let sliders = sensors.slider_encoders(plant, t);
             let master = match (&plant.master, &sensors.master, &angles) {
                 (Some(m), Some(enc), Some(a)) => {
-                    let (theta, wrist) = enc.read(m, a, &tau_cmd);
+                    let (theta, wrist) = enc.read(m, a, &c.tau_cmd);
                     Some(MasterMeasurements {
                         theta,
                         wrist,
-                        tool_force: f_cut,
+                        tool_force: c.f_cut,
                     })
                 }
                 _ => None,
             };
             let imu = sensors.take_imu();
-            let cmd: Commands = control.update(&Measurements {
+            let cmd: Commands = self.control.update(&Measurements {
                 t,
                 tracker: sensors.take_sample(),
                 sliders,
@@ -406,12 +531,12 @@ fn run(
             // A lost servo cycle (an EtherCAT frame) never reaches the drives: they keep the
             // last command they received.
             if !sensors.faults.active(kind::SERVO, t) {
-                q_cmd = cmd.q_cmd;
-                v_offset = cmd.velocity_offset;
+                c.q_cmd = cmd.q_cmd;
+                c.v_offset = cmd.velocity_offset;
             }
-            display = cmd.display;
-            spindle = cmd.spindle_on;
-            control_state = ControlState {
+            c.display = cmd.display;
+            c.spindle = cmd.spindle_on;
+            c.control_state = ControlState {
                 estimate: cmd.estimate,
                 guard: cmd.guard,
                 guard_clearance: cmd.guard_clearance,
@@ -419,12 +544,12 @@ fn run(
                 velocity_offset: cmd.velocity_offset,
             };
             if let (Some(out), Some(tm)) = (&cmd.teleop, teleop) {
-                slave_target = out.slave_target;
-                tau_cmd = out.master_torque;
-                haptic_force = out.haptic_force;
+                c.slave_target = out.slave_target;
+                c.tau_cmd = out.master_torque;
+                c.haptic_force = out.haptic_force;
                 // The part of the rendered force that is cutting-force feedback (the operator
                 // adapts to it as to a tool's weight; not to the fixture's restoring force).
-                f_feedback = tm.mapping.vector_to_master(&f_cut)
+                c.f_feedback = tm.mapping.vector_to_master(&c.f_cut)
                     * tm.params.force_feedback_scale
                     * out.haptic_fraction
                     * if tm.haptic { 1.0 } else { 0.0 };
@@ -436,11 +561,11 @@ fn run(
                 .filter(|_| sensors.faults.active(kind::STALL, t))
                 .map(|f| (f.slider as usize).clamp(1, 3) - 1);
             plant.servo(
-                &q_cmd,
+                &c.q_cmd,
                 &sliders,
                 rates.servo_dt(),
                 stalled,
-                v_offset.as_ref(),
+                c.v_offset.as_ref(),
             );
             Some(cmd.tick)
         } else {
@@ -448,7 +573,7 @@ fn run(
         };
         // 5. The capstans carry the motor torques to the master's joints.
         if let (Some(m), Some(a)) = (&mut plant.master, &angles) {
-            m.drive(&tau_cmd, a, dt);
+            m.drive(&c.tau_cmd, a, dt);
         }
         // 6. Cutting at the burr's current pose (from the entry hole on); the force acts
         //    during the next step.
@@ -457,25 +582,25 @@ fn run(
         }
         let (cut, f, f_cutting, penetration) = plant.cut(
             &bone_pose,
-            model.spindle_on && spindle,
+            model.spindle_on && c.spindle,
             radius,
             dt,
-            measuring && spindle,
-            measuring && !spindle,
+            measuring && c.spindle,
+            measuring && !c.spindle,
         );
-        f_cut = f;
-        f_load = f_cutting;
+        c.f_cut = f;
+        c.f_load = f_cutting;
         if opts.inject_nan_at_step == Some(k) {
             // A fault for testing the guard below: the cutting model returns a NaN force.
-            f_cut = Vector3::repeat(f64::NAN);
-            plant.robot.set_burr_force(&f_cut);
+            c.f_cut = Vector3::repeat(f64::NAN);
+            plant.robot.set_burr_force(&c.f_cut);
         }
         // rapier zeroes the velocities of a world given a non-finite force (it freezes rather
         // than fails), so what goes into the worlds is checked before they step.
         let inputs = [
-            ("burr", "cutting force", &f_cut, "N"),
+            ("burr", "cutting force", &c.f_cut, "N"),
             (held_body, "hand force", &action.force, "N"),
-            ("slider_1..3", "slider command", &q_cmd, "m"),
+            ("slider_1..3", "slider command", &c.q_cmd, "m"),
         ];
         for (body, what, v, unit) in inputs {
             if !v.iter().all(|x| x.is_finite()) {
@@ -486,8 +611,11 @@ fn run(
                 return Err(diverged_error(model, seed, k, t, &msg));
             }
         }
-        if !tau_cmd.iter().all(|x| x.is_finite()) {
-            let msg = format!("the master's motor torques on 'link1'..'link3' are {tau_cmd:?} N·m");
+        if !c.tau_cmd.iter().all(|x| x.is_finite()) {
+            let msg = format!(
+                "the master's motor torques on 'link1'..'link3' are {:?} N·m",
+                c.tau_cmd
+            );
             return Err(diverged_error(model, seed, k, t, &msg));
         }
         // 7. Physics; the IMU measures the step's motion.
@@ -495,7 +623,7 @@ fn run(
         sensors.sense_imu(t + dt, dt, &plant.robot.base_pose());
         // 8. A diverged run stops here and is never reported as a result.
         let loop_error = plant.robot.loop_error();
-        if let Some(what) = guard.check(&plant, loop_error) {
+        if let Some(what) = self.guard.check(plant, loop_error) {
             return Err(diverged_error(model, seed, k, t + dt, &what));
         }
         // The master's mechanism as the solver holds it: an unstable haptic loop (a fixture
@@ -516,16 +644,17 @@ fn run(
                 });
                 if !(fk_error <= UNSTABLE_M && master_loop <= UNSTABLE_M) || run_away {
                     metrics.unstable_at(t + dt);
-                    break;
+                    self.stopped = true;
+                    return Ok(());
                 }
                 Some(MasterFrame {
                     world: &m.world,
                     handle,
                     hand_target: action.target,
                     hand_force: action.force,
-                    haptic_force,
-                    torque: tau_cmd,
-                    slave_target,
+                    haptic_force: c.haptic_force,
+                    torque: c.tau_cmd,
+                    slave_target: c.slave_target,
                     angles: a,
                     fk_error,
                     loop_error: master_loop,
@@ -533,10 +662,11 @@ fn run(
             }
             _ => None,
         };
+        self.k = k + 1;
         if !measuring {
             // The joints' errors count over the whole run, the positioning phase too.
             metrics.joints_settling(plant.robot.joint_errors(loop_error));
-            continue;
+            return Ok(());
         }
         // 9. Observers: the metrics and the caller's.
         let burr = plant.robot.burr_centre();
@@ -546,14 +676,14 @@ fn run(
             burr,
             burr_task: task_world.inverse() * burr,
             p_n: if teleop.is_none() {
-                plant.robot.base_pose() * p_home_base
+                plant.robot.base_pose() * self.p_home_base
             } else {
-                slave_target
+                c.slave_target
             },
             hand_target: action.target,
             q: plant.robot.slider_positions(),
-            q_cmd,
-            cutting_force: f_cut,
+            q_cmd: c.q_cmd,
+            cutting_force: c.f_cut,
             hand_force: action.force,
             tracker: sample,
             tick,
@@ -566,17 +696,14 @@ fn run(
             dt,
             world: &plant.robot,
             master: master_frame,
-            spindle_on: spindle,
-            control: control_state,
+            spindle_on: c.spindle,
+            control: c.control_state,
             faults: active_faults(&sensors.faults, t),
         };
         metrics.observe(&frame);
         observer.observe(&frame);
+        Ok(())
     }
-    if let Some(p) = opts.progress {
-        p.inc((rates.total_steps() - last_progress) as u64);
-    }
-    Ok(metrics.result(seed, &plant.bone, wall, measured_from))
 }
 
 /// The faults active at `t`, one bit each in [`kind`]'s order.

@@ -175,6 +175,7 @@ impl ImuParams {
 }
 
 /// The IMU of one repetition.
+#[derive(Clone)]
 pub struct Imu {
     params: ImuParams,
     rng: Pcg64Mcg,

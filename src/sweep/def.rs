@@ -15,8 +15,9 @@
 //! ```
 
 use super::hash::sha256_hex;
+use crate::compile::{self, LoadedScenario};
 use crate::output::{unreadable, UserError};
-use crate::scenario::{self, LoadedScenario, MAX_SCENARIO_BYTES};
+use crate::scenario::{self, MAX_SCENARIO_BYTES};
 use crate::validate::{insert, show, Key, Problem, Problems};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashSet};
@@ -460,11 +461,11 @@ fn check_cell(
     t: toml::Table,
     seeds: &[u64],
 ) -> Result<LoadedScenario, Problems> {
-    let s = scenario::parse_table(file, text, t)?;
+    let s = compile::parse_table(file, text, t)?;
     if let Some(m) = &s.master_urdf_path {
         if let Ok(g) = crate::models::master_geometry_of(m) {
             for run in contiguous(seeds) {
-                if let Some(q) = scenario::teleop_start_problem(&s, &g, run.0, run.1) {
+                if let Some(q) = compile::teleop_start_problem(&s, &g, run.0, run.1) {
                     return Err(Problems(vec![q]));
                 }
             }

@@ -26,9 +26,10 @@ pub fn tool_down() -> UnitQuaternion<f64> {
 }
 
 /// The handheld robot's world.
+#[derive(Clone)]
 pub struct HandheldWorld {
     /// The rapier world.
-    pub physics: PhysicsWorld,
+    pub physics: super::Physics,
     /// The robot as loaded.
     pub robot: LoadedRobot,
     /// The kinematic parameters the URDF was generated from.
@@ -57,6 +58,7 @@ pub struct HandheldWorld {
 }
 
 /// The reduced chain with what it needs to keep the rapier bodies in step.
+#[derive(Clone)]
 struct Reduced {
     chain: ReducedChain,
     /// The body of each of [`ReducedChain::link_states`]'s links, in its order.
@@ -84,6 +86,7 @@ pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
 /// voxels about it on the bone's body (rapier's own contact), the only two
 /// colliders of the world; created at the first touch, so runs that never press a stopped
 /// burr step exactly as without it.
+#[derive(Clone)]
 struct BoneSurface {
     ball: ColliderHandle,
     patch: ColliderHandle,
@@ -243,7 +246,7 @@ impl HandheldWorld {
             }
         };
         let mut world = HandheldWorld {
-            physics,
+            physics: super::Physics(physics),
             robot,
             geometry: *geometry,
             base,
@@ -267,7 +270,7 @@ impl HandheldWorld {
     fn sync_bodies(&mut self) {
         let Some(r) = &self.reduced else { return };
         for ((_, pose, v), &b) in r.chain.link_states().iter().zip(&r.bodies) {
-            let body = &mut self.physics.bodies[b];
+            let body = &mut self.physics.0.bodies[b];
             body.set_position(pose_to_glam(pose), false);
             body.set_linvel(vec_to_glam(v), false);
         }
@@ -368,7 +371,7 @@ impl HandheldWorld {
                 .build();
             // An empty stand-in until the first patch.
             let empty = collider(1e-6).enabled(false).build();
-            let p = &mut self.physics;
+            let p = &mut self.physics.0;
             let ball = p
                 .colliders
                 .insert_with_parent(ball, self.burr.0, &mut p.bodies);
@@ -384,7 +387,7 @@ impl HandheldWorld {
         let bone_pose = self.bone_pose();
         let n_world = bone_pose.rotation * normal;
         let contact = self.rigid_burr_centre() - n_world * ball_radius_m;
-        let mprops = self.physics.bodies[self.burr.0].mass_properties();
+        let mprops = self.physics.0.bodies[self.burr.0].mass_properties();
         let r = vec_to_glam(&(contact.coords - vec_to_na(mprops.world_com)));
         let n = vec_to_glam(&n_world);
         let rn = r.cross(n);
@@ -409,14 +412,14 @@ impl HandheldWorld {
                 SpringCoefficients::new((omega / (2.0 * std::f64::consts::PI)) as f32, zeta as f32);
             // The bone's body is kinematic: rapier takes such a contact for one with the
             // fixed world and uses its static softness.
-            let ip = &mut self.physics.integration_parameters;
+            let ip = &mut self.physics.0.integration_parameters;
             ip.contact_softness = soft;
             ip.static_contact_softness = soft;
         }
         let s = self.surface.as_ref().expect("created above");
         let (ball, bone) = (s.ball, s.patch);
-        self.physics.colliders[ball].set_enabled(true);
-        let c = &mut self.physics.colliders[bone];
+        self.physics.0.colliders[ball].set_enabled(true);
+        let c = &mut self.physics.0.colliders[bone];
         if let Some(v) = patch {
             c.set_shape(SharedShape::new(v));
         }
@@ -433,8 +436,8 @@ impl HandheldWorld {
             return;
         }
         if let Some(s) = &self.surface {
-            self.physics.colliders[s.ball].set_enabled(false);
-            self.physics.colliders[s.patch].set_enabled(false);
+            self.physics.0.colliders[s.ball].set_enabled(false);
+            self.physics.0.colliders[s.patch].set_enabled(false);
         }
     }
 
@@ -445,10 +448,10 @@ impl HandheldWorld {
             return r.touched.then(|| r.chain.contact_force());
         }
         let s = self.surface.as_ref()?;
-        let Some(pair) = self.physics.contact_pair(s.ball, s.patch) else {
+        let Some(pair) = self.physics.0.contact_pair(s.ball, s.patch) else {
             return Some(Vector3::zeros());
         };
-        let dt = self.physics.integration_parameters.dt as f64;
+        let dt = self.physics.0.integration_parameters.dt as f64;
         // The impulse pushes collider1 away from collider2.
         let f = vec_to_na(pair.total_impulse()) / dt;
         Some(if pair.collider1 == s.ball { -f } else { f })
@@ -460,7 +463,7 @@ impl HandheldWorld {
     /// not matter.)
     pub fn add_hand_mass(&mut self, mass_kg: f64) {
         let base_mass = self.robot.link_masses.get("base").copied().unwrap_or(0.0);
-        self.physics.bodies[self.base].set_additional_mass((base_mass + mass_kg) as f32, true);
+        self.physics.0.bodies[self.base].set_additional_mass((base_mass + mass_kg) as f32, true);
         self.total_mass += mass_kg;
         if let Some(r) = &mut self.reduced {
             r.chain.add_base_mass(mass_kg);
@@ -470,7 +473,7 @@ impl HandheldWorld {
     /// Fixes the base to the world where it is (a fixed mount, e.g. the slave of a
     /// teleoperated setup): the hand no longer moves it.
     pub fn fix_base(&mut self) {
-        self.physics.bodies[self.base].set_body_type(RigidBodyType::Fixed, true);
+        self.physics.0.bodies[self.base].set_body_type(RigidBodyType::Fixed, true);
         if let Some(r) = &mut self.reduced {
             r.chain.fix_base();
         }
@@ -485,7 +488,7 @@ impl HandheldWorld {
     pub fn base_pose(&self) -> Isometry3<f64> {
         match &self.reduced {
             Some(r) => r.chain.base_pose(),
-            None => pose_to_na(self.physics.bodies[self.base].position()),
+            None => pose_to_na(self.physics.0.bodies[self.base].position()),
         }
     }
 
@@ -493,7 +496,7 @@ impl HandheldWorld {
     pub fn base_velocity(&self) -> Vector3<f64> {
         match &self.reduced {
             Some(r) => r.chain.base_velocity(),
-            None => vec_to_na(self.physics.bodies[self.base].linvel()),
+            None => vec_to_na(self.physics.0.bodies[self.base].linvel()),
         }
     }
 
@@ -504,7 +507,7 @@ impl HandheldWorld {
         }
         let inv = self.base_pose().inverse();
         Vector3::from_fn(|i, _| {
-            let p = inv * pose_to_na(self.physics.bodies[self.sliders[i]].position());
+            let p = inv * pose_to_na(self.physics.0.bodies[self.sliders[i]].position());
             p.translation.vector.z - self.slider_home[i].z
         })
     }
@@ -525,7 +528,7 @@ impl HandheldWorld {
         if let Some(r) = &self.reduced {
             return Point3::from(r.chain.burr_centre());
         }
-        pose_to_na(self.physics.bodies[self.burr.0].position()) * self.burr.1
+        pose_to_na(self.physics.0.bodies[self.burr.0].position()) * self.burr.1
     }
 
     /// Sets the burr's deflection from its rigid place (m, world): the tool's compliance and the
@@ -545,7 +548,7 @@ impl HandheldWorld {
         if let Some(r) = &self.reduced {
             return r.chain.burr_velocity();
         }
-        let b = &self.physics.bodies[self.burr.0];
+        let b = &self.physics.0.bodies[self.burr.0];
         vec_to_na(b.velocity_at_point(vec_to_glam(&self.burr_centre().coords)))
     }
 
@@ -559,7 +562,7 @@ impl HandheldWorld {
         if let Some(r) = &self.reduced {
             return r.chain.residual();
         }
-        self.robot.loop_error(&self.physics.bodies)
+        self.robot.loop_error(&self.physics.0.bodies)
     }
 
     /// The worst error of the loop closures, the tree joints and the angular support, each
@@ -578,8 +581,8 @@ impl HandheldWorld {
             e.support_rad = r.chain.support_tilt();
             return e;
         }
-        let bodies = &self.physics.bodies;
-        for (h, j) in self.physics.impulse_joints.iter() {
+        let bodies = &self.physics.0.bodies;
+        for (h, j) in self.physics.0.impulse_joints.iter() {
             if self.robot.closures.iter().any(|c| c.joint == h) {
                 continue;
             }
@@ -604,7 +607,7 @@ impl HandheldWorld {
         }
         let gain = self.drives.params.velocity_gain_n_s_m as f32;
         for (i, &j) in self.slider_joints.iter().enumerate() {
-            if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
+            if let Some(joint) = self.physics.0.impulse_joints.get_mut(j, true) {
                 joint
                     .data
                     .set_motor_velocity(JointAxis::LinX, v[i] as f32, gain);
@@ -618,7 +621,7 @@ impl HandheldWorld {
             r.chain.set_base_force(f);
             return;
         }
-        let b = &mut self.physics.bodies[self.base];
+        let b = &mut self.physics.0.bodies[self.base];
         b.reset_forces(true);
         b.add_force(vec_to_glam(f), true);
     }
@@ -631,7 +634,7 @@ impl HandheldWorld {
             return;
         }
         let p = self.burr_centre();
-        let b = &mut self.physics.bodies[self.burr.0];
+        let b = &mut self.physics.0.bodies[self.burr.0];
         b.reset_forces(true);
         b.reset_torques(true);
         b.add_force_at_point(vec_to_glam(f), vec_to_glam(&p.coords), true);
@@ -642,7 +645,7 @@ impl HandheldWorld {
         if let Some(r) = &self.reduced {
             return r.bone;
         }
-        pose_to_na(self.physics.bodies[self.bone].position())
+        pose_to_na(self.physics.0.bodies[self.bone].position())
     }
 
     /// Moves the bone's kinematic body to `pose` at the end of the next step.
@@ -651,13 +654,13 @@ impl HandheldWorld {
             r.bone_next = Some(*pose);
             return;
         }
-        self.physics.bodies[self.bone].set_next_kinematic_position(pose_to_glam(pose));
+        self.physics.0.bodies[self.bone].set_next_kinematic_position(pose_to_glam(pose));
     }
 
     /// Advances the world by one step.
     pub fn step(&mut self) {
         let Some(r) = &mut self.reduced else {
-            self.physics.step();
+            self.physics.0.step();
             return;
         };
         if r.failure.is_none() {
@@ -667,7 +670,7 @@ impl HandheldWorld {
         }
         if let Some(b) = r.bone_next.take() {
             r.bone = b;
-            self.physics.bodies[self.bone].set_position(pose_to_glam(&b), false);
+            self.physics.0.bodies[self.bone].set_position(pose_to_glam(&b), false);
         }
         if r.sync {
             self.sync_bodies();

@@ -69,9 +69,10 @@ struct ArmModel {
 }
 
 /// The master arm's world.
+#[derive(Clone)]
 pub struct MasterWorld {
     /// The rapier world.
-    pub physics: PhysicsWorld,
+    pub physics: super::Physics,
     /// The robot as loaded.
     pub robot: LoadedRobot,
     /// When `true` (the default), [`MasterWorld::step`] applies the motors' gravity
@@ -293,7 +294,7 @@ impl MasterWorld {
             }
         };
         Ok(MasterWorld {
-            physics,
+            physics: super::Physics(physics),
             robot,
             gravity_compensation: true,
             model: ArmModel {
@@ -353,7 +354,7 @@ impl MasterWorld {
     fn sync_bodies(&mut self) {
         let Some(arm) = &self.reduced else { return };
         for ((_, b), (pose, v, w)) in self.model.links.iter().zip(arm.link_states()) {
-            let body = &mut self.physics.bodies[*b];
+            let body = &mut self.physics.0.bodies[*b];
             body.set_position(pose_to_glam(&pose), false);
             body.set_linvel(vec_to_glam(&v), false);
             body.set_angvel(vec_to_glam(&w), false);
@@ -408,7 +409,7 @@ impl MasterWorld {
             .model
             .links
             .iter()
-            .map(|(_, b, ..)| pose_to_na(self.physics.bodies[*b].position()))
+            .map(|(_, b, ..)| pose_to_na(self.physics.0.bodies[*b].position()))
             .collect();
         self.model
             .joints
@@ -458,13 +459,13 @@ impl MasterWorld {
     pub fn gravity_model(&self) -> GravityModel {
         let mut m = self.model.mass.clone();
         m.base = self.base_pose();
-        m.gravity = vec_to_na(self.physics.gravity);
+        m.gravity = vec_to_na(self.physics.0.gravity);
         m.held = self.tree_angles();
         m
     }
 
     fn base_pose(&self) -> Isometry3<f64> {
-        pose_to_na(self.physics.bodies[self.model.links[self.model.mass.root].1].position())
+        pose_to_na(self.physics.0.bodies[self.model.links[self.model.mass.root].1].position())
     }
 
     /// ∂V/∂θ at `theta`, the uncoupled joints at their `measured` tree positions, for the
@@ -475,7 +476,7 @@ impl MasterWorld {
         measured: &[f64],
         wanted: &[bool; 6],
     ) -> [f64; 6] {
-        let g = vec_to_na(self.physics.gravity);
+        let g = vec_to_na(self.physics.0.gravity);
         self.model
             .mass
             .torques_with(theta, measured, &self.base_pose(), &g, wanted)
@@ -487,7 +488,7 @@ impl MasterWorld {
             return arm.handle().0;
         }
         Point3::from(
-            pose_to_na(self.physics.bodies[self.wrist].position())
+            pose_to_na(self.physics.0.bodies[self.wrist].position())
                 .translation
                 .vector,
         )
@@ -495,7 +496,7 @@ impl MasterWorld {
 
     /// Largest loop-closure error (m).
     pub fn loop_error(&self) -> f64 {
-        self.robot.loop_error(&self.physics.bodies)
+        self.robot.loop_error(&self.physics.0.bodies)
     }
 
     /// Places the arm at the active joint angles `theta` (θ1, θ2, θ3, θ5, θ6, θ7; rad), every
@@ -514,10 +515,10 @@ impl MasterWorld {
         let Some(first) = self.model.joints.first() else {
             return;
         };
-        let Some((mb, _)) = self.physics.multibody_joints.get_mut(first.handle) else {
+        let Some((mb, _)) = self.physics.0.multibody_joints.get_mut(first.handle) else {
             return;
         };
-        mb.forward_kinematics(&self.physics.bodies, false);
+        mb.forward_kinematics(&self.physics.0.bodies, false);
         let mut disp = vec![0.0f32; mb.ndofs()];
         for (j, (q, q0)) in self.model.joints.iter().zip(target.iter().zip(&current)) {
             if let Some(link) = self
@@ -533,15 +534,16 @@ impl MasterWorld {
         }
         let (mb, _) = self
             .physics
+            .0
             .multibody_joints
             .get_mut(first.handle)
             .expect("checked above");
         mb.apply_displacements(&disp);
         mb.generalized_velocity_mut().fill(0.0);
-        mb.forward_kinematics(&self.physics.bodies, false);
-        mb.update_rigid_bodies(&mut self.physics.bodies, false);
+        mb.forward_kinematics(&self.physics.0.bodies, false);
+        mb.update_rigid_bodies(&mut self.physics.0.bodies, false);
         for (_, b, ..) in &self.model.links {
-            let body = &mut self.physics.bodies[*b];
+            let body = &mut self.physics.0.bodies[*b];
             body.set_linvel(Default::default(), true);
             body.set_angvel(Default::default(), true);
         }
@@ -583,10 +585,10 @@ impl MasterWorld {
         std::array::from_fn(|i| {
             let j = &self.model.joints[self.chain[i]];
             let (parent, child) = (self.model.links[j.parent].1, self.model.links[j.child].1);
-            let frame = pose_to_na(self.physics.bodies[parent].position()) * j.origin;
+            let frame = pose_to_na(self.physics.0.bodies[parent].position()) * j.origin;
             let axis = frame.rotation * j.axis;
-            let w = vec_to_na(self.physics.bodies[child].angvel())
-                - vec_to_na(self.physics.bodies[parent].angvel());
+            let w = vec_to_na(self.physics.0.bodies[child].angvel())
+                - vec_to_na(self.physics.0.bodies[parent].angvel());
             w.dot(&axis)
         })
     }
@@ -597,10 +599,10 @@ impl MasterWorld {
             arm.add_handle_mass(mass_kg);
             return;
         }
-        let body = &mut self.physics.bodies[self.wrist];
+        let body = &mut self.physics.0.bodies[self.wrist];
         // The body's mass properties are only assembled (from its colliders and the URDF's
         // "additional" mass) at the first step: assemble them now, then add the hand.
-        body.recompute_mass_properties_from_colliders(&self.physics.colliders);
+        body.recompute_mass_properties_from_colliders(&self.physics.0.colliders);
         let mp = body.mass_properties().local_mprops;
         let hand = MassProperties::new(Default::default(), mass_kg as f32, Default::default());
         body.set_additional_mass_properties(mp + hand, true);
@@ -618,7 +620,7 @@ impl MasterWorld {
         if let Some(arm) = &self.reduced {
             return arm.handle().1;
         }
-        vec_to_na(self.physics.bodies[self.wrist].linvel())
+        vec_to_na(self.physics.0.bodies[self.wrist].linvel())
     }
 
     /// Applies the gravity compensation torques (replacing every body's user torques) when
@@ -645,12 +647,12 @@ impl MasterWorld {
             return;
         }
         for (_, b, ..) in &self.model.links {
-            self.physics.bodies[*b].reset_torques(true);
-            self.physics.bodies[*b].reset_forces(true);
+            self.physics.0.bodies[*b].reset_torques(true);
+            self.physics.0.bodies[*b].reset_forces(true);
         }
         if self.handle_force != Vector3::zeros() {
             let p = self.wrist_point();
-            self.physics.bodies[self.wrist].add_force_at_point(
+            self.physics.0.bodies[self.wrist].add_force_at_point(
                 vec_to_glam(&self.handle_force),
                 vec_to_glam(&p.coords),
                 true,
@@ -665,12 +667,12 @@ impl MasterWorld {
                 }
                 let j = &self.model.joints[self.chain[idx]];
                 let (parent, child) = (self.model.links[j.parent].1, self.model.links[j.child].1);
-                let frame = pose_to_na(self.physics.bodies[parent].position()) * j.origin;
+                let frame = pose_to_na(self.physics.0.bodies[parent].position()) * j.origin;
                 let t = frame.rotation * j.axis * tau[k];
-                self.physics.bodies[child].add_torque(vec_to_glam(&t), true);
-                self.physics.bodies[parent].add_torque(vec_to_glam(&-t), true);
+                self.physics.0.bodies[child].add_torque(vec_to_glam(&t), true);
+                self.physics.0.bodies[parent].add_torque(vec_to_glam(&-t), true);
             }
         }
-        self.physics.step();
+        self.physics.0.step();
     }
 }

@@ -40,29 +40,8 @@ pub struct SolverSettings {
     pub backend: Backend,
 }
 
-/// How the handheld robot's closed chain is integrated (`physics.solver`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Backend {
-    /// rapier's impulse joints: 15 joints (5 loop closures, 3 sliders, 6 ball joints, the
-    /// support) iterated `substeps` × `pgs_iterations` times a step.
-    #[default]
-    Rapier,
-    /// The chain in its own coordinates ([`reduced::ReducedChain`]): the base's translation and
-    /// the three sliders, Kane's equations, the joints exact; `substeps` sub-steps, no
-    /// iterations.
-    Reduced,
-}
-
-impl Backend {
-    /// `rapier` or `reduced`, as this backend is.
-    pub fn pick<T>(self, rapier: T, reduced: T) -> T {
-        match self {
-            Backend::Rapier => rapier,
-            Backend::Reduced => reduced,
-        }
-    }
-}
+/// How a mechanism is integrated: the scenario's choice (`physics.solver`, `master.solver`).
+pub use crate::scenario::Backend;
 
 impl Default for SolverSettings {
     fn default() -> Self {
@@ -549,6 +528,46 @@ pub fn body_point(
         .position()
         .transform_point(vec_to_glam(&local.coords));
     Point3::from(vec_to_na(p))
+}
+
+/// A rapier world that can be copied (a repetition's snapshot): its bodies, colliders, joints,
+/// islands, broad and narrow phases and CCD state are cloned; its two pipelines are made anew,
+/// since they hold workspace data only (rapier's own note on `PhysicsPipeline`), and a new one
+/// primes itself on its first step.
+pub struct Physics(pub PhysicsWorld);
+
+impl std::ops::Deref for Physics {
+    type Target = PhysicsWorld;
+    fn deref(&self) -> &PhysicsWorld {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Physics {
+    fn deref_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.0
+    }
+}
+
+impl Clone for Physics {
+    fn clone(&self) -> Self {
+        let w = &self.0;
+        Physics(PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: w.ccd_solver.clone(),
+        })
+    }
 }
 
 /// A new empty world with gravity along −z of the world frame.

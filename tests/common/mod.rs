@@ -3,8 +3,8 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use surgbench::compile::{self, LoadedScenario};
 use surgbench::run::{self, Model, RunOptions, ScenarioResult};
-use surgbench::scenario::{self, LoadedScenario};
 
 /// A shipped scenario file, `scenarios/NAME`.
 pub fn scenario_path(name: &str) -> PathBuf {
@@ -15,7 +15,7 @@ pub fn scenario_path(name: &str) -> PathBuf {
 
 /// A shipped scenario, loaded.
 pub fn load(name: &str) -> LoadedScenario {
-    scenario::load(&scenario_path(name)).expect("shipped scenario loads")
+    compile::load(&scenario_path(name)).expect("shipped scenario loads")
 }
 
 /// A scenario's repetitions with its own seed and count.

@@ -1,16 +1,14 @@
 //! The model of a run: a scenario compiled once (as MuJoCo's `mjModel`), read-only and shared
-//! by every repetition. Each repetition builds its own data from it ([`super::tick`]): worlds,
-//! sensor, controller and accumulator state.
+//! by every repetition. Each repetition builds its own data from it (`run::tick::RunState`,
+//! MuJoCo's `mjData`): worlds, sensor, controller and accumulator state.
 
+use super::files::{planned_path, task_frame, teleop_mapping, LoadedScenario};
 use crate::actuators::capstan::CapstanParams;
 use crate::actuators::slider::DriveParams;
 use crate::bone::{Bone, BoneConfig, CuttingModel};
 use crate::disturbance::OperatorParams;
 use crate::output::UserError;
-use crate::scenario::{
-    controller_params, hand_space, planned_path, task_frame, teleop_mapping, ControllerKind,
-    LoadedScenario,
-};
+use crate::scenario::{controller_params, hand_space, ControllerKind};
 use crate::sensors::Encoder;
 use crate::sources::unit::{BuiltGeometry, Deviations};
 use crate::world::{SolverSettings, Urdf};
@@ -52,9 +50,10 @@ pub struct Rates {
     pub dt: f64,
     /// Controller and servo (position loops) tick: every n-th physics step.
     pub servo: Every,
-    /// The tracker's frame rate (Hz; handheld runs). The tracker keeps its own clock (frame
-    /// times, latency, dropouts) and is stepped at the physics rate; a sample delivered
-    /// between two controller ticks waits for the next.
+    /// The tracker's frame rate (Hz; handheld runs): the compiled tracker's
+    /// ([`Parts::tracker`]). The tracker keeps its own clock (frame times, latency, dropouts)
+    /// and is stepped at the physics rate; a sample delivered between two controller ticks
+    /// waits for the next.
     pub tracker_hz: Option<f64>,
     /// Unmeasured steps before the pass (the teleoperated positioning phase; 0 handheld).
     pub pre_steps: usize,
@@ -71,41 +70,6 @@ impl Rates {
     /// The controller tick's period (s).
     pub fn servo_dt(&self) -> f64 {
         self.dt * self.servo.0 as f64
-    }
-}
-
-/// The seed of every random stream of one repetition, derived from its seed in one place.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Seeds {
-    /// The operator model (drift, tremor, corrections, start offset).
-    pub operator: u64,
-    /// Respiration (cycle variation).
-    pub respiration: u64,
-    /// The tracker (noise, dropouts, latency jitter).
-    pub tracker: u64,
-    /// The trial's registration: pivot calibration and the probe's picks of Q₁, Q₂.
-    pub registration: u64,
-    /// The trial's operator (its tremor and drift factors).
-    pub trial: u64,
-    /// The handle's IMU (noise, biases).
-    pub imu: u64,
-    /// The injected faults' occurrences.
-    pub faults: u64,
-}
-
-impl Seeds {
-    /// The streams of repetition `seed`.
-    pub fn of(seed: u64) -> Seeds {
-        let stream = |k: u64| seed.wrapping_mul(4).wrapping_add(k);
-        Seeds {
-            operator: stream(1),
-            respiration: stream(2),
-            tracker: stream(3),
-            registration: crate::disturbance::splitmix64(seed ^ 0x7265_6769_7374_7261),
-            trial: crate::disturbance::splitmix64(seed ^ 0x7472_6961_6c5f_6f70),
-            imu: crate::disturbance::splitmix64(seed ^ 0x696d_755f_6e6f_6973),
-            faults: crate::disturbance::splitmix64(seed ^ 0x6661_756c_7473_5f5f),
-        }
     }
 }
 
@@ -153,12 +117,57 @@ pub enum Mode {
     Teleop(Box<TeleopModel>),
 }
 
+/// The parameters of every part of a run, compiled from their scenario sections (the ideal
+/// world applied): what the run reads instead of the scenario.
+#[derive(Clone, Debug)]
+pub struct Parts {
+    /// The simulated surgeon (task space; a teleoperated run uses [`TeleopModel::operator`]).
+    pub operator: crate::disturbance::OperatorParams,
+    /// A recorded hand trajectory replayed instead of the operator model.
+    pub replay: Option<crate::disturbance::Replay>,
+    /// The surgeon's grip.
+    pub hand: crate::disturbance::HandImpedance,
+    /// The bone's respiratory motion.
+    pub respiration: crate::disturbance::RespirationParams,
+    /// The pivot calibration's and the probe registration's errors.
+    pub registration: crate::sources::RegistrationSection,
+    /// The unit as built (its compliance and play, its seed).
+    pub unit: crate::sources::UnitSection,
+    /// The optical tracker (its frame rate is [`Rates::tracker_hz`]).
+    pub tracker: crate::sensors::TrackerParams,
+    /// The handle's IMU.
+    pub imu: crate::sensors::imu::ImuParams,
+    /// The safety guard.
+    pub guard: crate::safety::GuardSection,
+    /// Injected faults.
+    pub faults: crate::safety::faults::FaultsSection,
+    /// Simulated time of a repetition (s; the faults' occurrences are drawn over it).
+    pub duration_s: f64,
+    /// The slider position loops' gains: kp (1/s) and kd.
+    pub servo_kp_per_s: f64,
+    /// See [`Parts::servo_kp_per_s`].
+    pub servo_kd: f64,
+    /// The estimator laws' prediction horizon (s) and tremor cut-off (Hz; 0 = none).
+    pub horizon_s: f64,
+    /// See [`Parts::horizon_s`].
+    pub tremor_cutoff_hz: f64,
+    /// What the estimators assume of their sensors.
+    pub estimator: controller::estimator::EstimatorParams,
+}
+
 /// A scenario compiled once: every model file parsed, the bone voxelized, every derived
 /// quantity computed.
 #[derive(Clone, Debug)]
 pub struct Model {
-    /// The validated scenario it was compiled from.
-    pub scenario: LoadedScenario,
+    /// The scenario as loaded: provenance for the recorder's static content and the reports.
+    /// A run never reads it ([`Model::parts`] and the fields below are what it reads).
+    loaded: LoadedScenario,
+    /// The scenario's name.
+    pub name: String,
+    /// The robot's URDF file (named in the errors of building its world).
+    pub robot_urdf: std::path::PathBuf,
+    /// Every part's parameters.
+    pub parts: Parts,
     /// The handheld robot's URDF, read once.
     pub robot: Urdf,
     /// Its geometry (from the file's `surgbench:geometry`).
@@ -212,13 +221,13 @@ impl Model {
     /// bone. Errors name the scenario file, the key and the model file.
     pub fn compile(s: &LoadedScenario) -> Result<Model, UserError> {
         let mut effective = s.clone();
-        crate::scenario::apply_world(&mut effective.scenario);
+        super::files::apply_world(&mut effective.scenario);
         let s = &effective;
         let sc = &s.scenario;
-        let robot =
-            Urdf::load(&s.urdf_path).map_err(|e| model_error(s, "robot.urdf", &s.urdf_path, e))?;
+        let robot = Urdf::load(&s.urdf_path)
+            .map_err(|e| model_error(&s.file, "robot.urdf", &s.urdf_path, e))?;
         let urdf_error =
-            |e: String| model_error(s, "robot.urdf", &s.urdf_path, UserError::input(e));
+            |e: String| model_error(&s.file, "robot.urdf", &s.urdf_path, UserError::input(e));
         let geometry = crate::models::handheld_geometry_from(
             &robot.extensions,
             &s.urdf_path.display().to_string(),
@@ -244,7 +253,7 @@ impl Model {
                         s.file.display()
                     ))
                 })?;
-                Urdf::load(&path).map_err(|e| model_error(s, "unit", &path, e))?
+                Urdf::load(&path).map_err(|e| model_error(&s.file, "unit", &path, e))?
             }
         };
         let truth = built.map_or_else(|| AsBuilt::nominal(&geometry), |b| b.kinematics());
@@ -274,6 +283,9 @@ impl Model {
         };
         let dt = 1.0 / sc.physics.rate_hz;
         let teleop = sc.controller.kind == ControllerKind::Teleoperation;
+        // The tracker's frames at the declared rate (the tracker keeps its own frame clock:
+        // latency, jitter, dropouts).
+        let mut tracker = sc.tracker.clone();
         let rates = Rates {
             physics_hz: sc.physics.rate_hz,
             dt,
@@ -297,8 +309,32 @@ impl Model {
         } else {
             Mode::Handheld(sc.controller.kind)
         };
+        if let Some(hz) = rates.tracker_hz {
+            tracker.rate_hz = hz;
+        }
+        let parts = Parts {
+            operator: sc.operator.clone(),
+            replay: s.hand_replay.clone(),
+            hand: sc.hand,
+            respiration: sc.respiration.clone(),
+            registration: sc.registration.clone(),
+            unit: sc.unit.clone(),
+            tracker,
+            imu: sc.imu.clone(),
+            guard: sc.guard.clone(),
+            faults: sc.faults.clone(),
+            duration_s: sc.duration_s,
+            servo_kp_per_s: servo.kp_per_s,
+            servo_kd: servo.kd,
+            horizon_s: sc.controller.horizon_s,
+            tremor_cutoff_hz: sc.controller.tremor_cutoff_hz,
+            estimator: estimator_params(sc),
+        };
         Ok(Model {
-            scenario: s.clone(),
+            loaded: s.clone(),
+            name: sc.name.clone(),
+            robot_urdf: s.urdf_path.clone(),
+            parts,
             robot,
             geometry,
             drive,
@@ -347,7 +383,29 @@ impl Model {
 
     /// The scenario file the model was compiled from.
     pub fn file(&self) -> &Path {
-        &self.scenario.file
+        &self.loaded.file
+    }
+
+    /// The scenario as loaded (provenance: the recorder's static content, reports, the unit's
+    /// seed); a run reads the compiled parts, never this.
+    pub fn loaded(&self) -> &LoadedScenario {
+        &self.loaded
+    }
+
+    /// The control law's kind (`controller.kind`).
+    pub fn controller_kind(&self) -> ControllerKind {
+        match &self.mode {
+            Mode::Handheld(k) => *k,
+            Mode::Teleop(_) => ControllerKind::Teleoperation,
+        }
+    }
+
+    /// The master arm's part of a teleoperated model.
+    pub fn teleop(&self) -> Option<&TeleopModel> {
+        match &self.mode {
+            Mode::Teleop(tm) => Some(tm.as_ref()),
+            Mode::Handheld(_) => None,
+        }
     }
 
     /// Whether the robot is teleoperated.
@@ -369,7 +427,7 @@ fn teleop_model(
             s.file.display()
         )));
     };
-    let master_error = |e: UserError| model_error(s, "master.urdf", master_urdf, e);
+    let master_error = |e: UserError| model_error(&s.file, "master.urdf", master_urdf, e);
     let urdf = Urdf::load(master_urdf).map_err(master_error)?;
     let geometry =
         crate::models::master_geometry_from(&urdf.extensions, &master_urdf.display().to_string())
@@ -398,6 +456,26 @@ fn teleop_model(
     })
 }
 
+/// What the estimators of a scenario's laws assume of their sensors: the tracker's and the
+/// IMU's data-sheet figures as the scenario gives them, and the controller's model priors.
+fn estimator_params(sc: &crate::scenario::Scenario) -> controller::estimator::EstimatorParams {
+    let (tr, imu, c) = (&sc.tracker, &sc.imu, &sc.controller);
+    controller::estimator::EstimatorParams {
+        position_sd_m: tr.dynamic_noise_sd_m.max(1e-6),
+        rotation_sd_rad: tr.rotation_noise_sd_rad.max(1e-6),
+        accel_psd: c.accel_psd,
+        angular_accel_psd: c.angular_accel_psd,
+        bone_accel_psd: c.bone_accel_psd,
+        bone_angular_accel_psd: c.bone_angular_accel_psd,
+        max_horizon_s: c.horizon_s,
+        gyro_noise: imu.gyro_noise().max(1e-7),
+        accel_noise: imu.accel_noise().max(1e-6),
+        gyro_bias_sd: imu.gyro_bias_sd().max(1e-9),
+        accel_bias_sd: imu.accel_bias_sd().max(1e-8),
+        bias_time_s: imu.bias_time_s,
+    }
+}
+
 /// The cutting model of a scenario.
 fn cutting_model(s: &LoadedScenario) -> CuttingModel {
     let b = &s.scenario.bone;
@@ -418,7 +496,7 @@ fn cutting_model(s: &LoadedScenario) -> CuttingModel {
 fn voxelize_bone(s: &LoadedScenario) -> Result<Bone, UserError> {
     let b = &s.scenario.bone;
     let mesh = crate::mesh::read_stl(&s.bone_mesh_path)
-        .map_err(|e| model_error(s, "bone.mesh", &s.bone_mesh_path, e))?;
+        .map_err(|e| model_error(&s.file, "bone.mesh", &s.bone_mesh_path, e))?;
     let (lo, hi) = mesh.bounds();
     let config = BoneConfig {
         size_m: [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
@@ -433,13 +511,13 @@ fn voxelize_bone(s: &LoadedScenario) -> Result<Bone, UserError> {
         }
         // The block's size is the mesh's bounding box.
         Some(_) => model_error(
-            s,
+            &s.file,
             "bone.mesh",
             &s.bone_mesh_path,
             UserError::input(format!("the mesh's bounding box is degenerate: {e}")),
         ),
         None => model_error(
-            s,
+            &s.file,
             "bone.mesh",
             &s.bone_mesh_path,
             UserError::input(e.to_string()),
@@ -449,7 +527,7 @@ fn voxelize_bone(s: &LoadedScenario) -> Result<Bone, UserError> {
 
 /// An error from loading the model file `model` that scenario key `key` names: the message
 /// names the scenario file, the key and the model file.
-pub(crate) fn model_error(s: &LoadedScenario, key: &str, model: &Path, e: UserError) -> UserError {
+pub(crate) fn model_error(scenario: &Path, key: &str, model: &Path, e: UserError) -> UserError {
     let model = model.display().to_string();
     let message = if e.message.contains(&model) {
         e.message
@@ -458,6 +536,6 @@ pub(crate) fn model_error(s: &LoadedScenario, key: &str, model: &Path, e: UserEr
     };
     UserError {
         code: e.code,
-        message: format!("{}: {key}: {message}", s.file.display()),
+        message: format!("{}: {key}: {message}", scenario.display()),
     }
 }
