@@ -1,4 +1,4 @@
-//! Calibration of the operator model on the paper's UNASSISTED figures only (SPEC.md §4):
+//! Calibration of the operator model on the paper's UNASSISTED figures only (docs/references.md §4):
 //! depth 0.77 mm and horizontal 1.08 mm mean error. The assisted figures are a prediction and
 //! are never used here.
 //!
@@ -6,7 +6,7 @@
 //! registered path (`as_tracked`), with every error source of the scenario on.
 //!
 //! The free parameters are the drift RMS across the path (Y_s) and in depth (Z_s): the drift
-//! "dominates the unassisted 1.38 mm error" (SPEC §6). Every other operator figure keeps its
+//! "dominates the unassisted 1.38 mm error" (docs/references.md §6). Every other operator figure keeps its
 //! literature value. The mean errors scale nearly linearly with the drift RMS, so a fixed-point
 //! iteration σ ← σ · target / measured converges in a few rounds. The fit uses its own seeds,
 //! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it.
@@ -17,13 +17,13 @@ use crate::run::{Model, RunOptions};
 use crate::scenario::ControllerKind;
 use serde::Serialize;
 
-/// The paper's unassisted figures (SPEC §4).
+/// The paper's unassisted figures (docs/references.md §4).
 pub const PAPER_UNASSISTED_DEPTH_MM: f64 = 0.77;
 /// Horizontal.
 pub const PAPER_UNASSISTED_HORIZONTAL_MM: f64 = 1.08;
 /// Combined.
 pub const PAPER_UNASSISTED_COMBINED_MM: f64 = 1.380;
-/// The paper's assisted figures are not in SPEC.md: the bench predicts them.
+/// The paper's assisted figures are not in docs/references.md: the bench predicts them.
 /// First seed of the calibration runs (the scenarios use 1…5).
 pub const CALIBRATION_SEED: u64 = 1001;
 

@@ -1,5 +1,5 @@
 //! surgbench: a physics-simulation test bench for a handheld laminae-grinding robot (H) and a
-//! force-feedback master arm (M). See README.md and the shared SPEC for the papers' figures.
+//! force-feedback master arm (M). See README.md and docs/references.md for the papers' figures.
 //!
 //! * [`analysis`]: the design analysis of both papers (workspace, transmission and dexterity
 //!   indices), every model choice explicit.
@@ -9,12 +9,16 @@
 //! * [`disturbance`]: the simulated surgeon's hand and the respiration of the spine.
 //! * [`sensors`]: the optical tracker and the slider encoders.
 //! * [`models`]: the URDF of both robots, their meshes and the bone block mesh.
-//! * [`bone`]: the bone block as parry voxels, the cutting model and the safety boundary.
-//! * [`world`]: rapier worlds of both robots; [`convert`]: glam ↔ nalgebra; [`actuators`]:
-//!   slider drives, position loops, capstans.
-//! * [`scenario`]: TOML scenario files; [`run`]: the model a scenario compiles to and the one
-//!   loop of every grinding run; [`metrics`]: the paper's errors; [`calibrate`]: the operator fit
-//!   on unassisted figures; [`report`]: text tables; [`record`]: rerun recordings.
+//! * [`bone`]: the bone block as a voxel bitset in parry's voxel convention (parry `Voxels`
+//!   only for the patch a stopped burr rests on), the cutting model and the safety boundary.
+//! * [`world`]: both robots' mechanisms, in their own coordinates by default or in rapier worlds
+//!   (the module documentation says what a default run steps); [`convert`]: glam ↔ nalgebra;
+//!   [`actuators`]: slider drives, position loops, capstans.
+//! * [`scenario`]: TOML scenario files, parsed and checked key by key; [`compile`]: the model
+//!   files read and checked, and the [`compile::Model`] a scenario compiles to; [`run`]: the one
+//!   loop of every grinding run and its state; [`metrics`]: the paper's errors; [`calibrate`]:
+//!   the operator fit on unassisted figures; [`report`]: text tables; [`record`]: rerun
+//!   recordings.
 //! * [`cli`]: the command line; [`output`]: atomic file writes and user-facing errors.
 
 pub mod actuators;

@@ -1,4 +1,4 @@
-//! The paper's grinding-accuracy metrics (SPEC.md §4): the mean distance between the recorded
+//! The paper's grinding-accuracy metrics (docs/references.md §4): the mean distance between the recorded
 //! burr-centre trajectory and the planned path, in the X_sZ_s projection (depth), the X_sY_s
 //! projection (horizontal), and combined (the 3-D distance to the path line).
 //!

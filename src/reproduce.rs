@@ -1,4 +1,4 @@
-//! `surgbench reproduce`: every figure of SPEC.md §2 and §5 the code can compute, beside the
+//! `surgbench reproduce`: every figure of docs/references.md §2 and §5 the code can compute, beside the
 //! paper's, with the model choice that produced it and an honest verdict.
 
 use crate::analysis::handheld::{self as ha, WorkspaceModel};
@@ -19,7 +19,7 @@ pub struct Row {
     pub robot: &'static str,
     /// The quantity, with its unit.
     pub quantity: String,
-    /// The paper's figure, if SPEC.md gives one.
+    /// The paper's figure, if docs/references.md gives one.
     pub paper: Option<String>,
     /// The bench's figure.
     pub bench: String,
@@ -81,7 +81,7 @@ pub fn handheld_bounds() -> Bounds {
     ])
 }
 
-/// The master design space of SPEC.md §5.
+/// The master design space of docs/references.md §5.
 pub fn master_bounds() -> Bounds {
     let b = ma::DESIGN_BOUNDS_MM;
     Bounds::new(&[
@@ -316,7 +316,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Reproduction {
             f_best.f, f_paper_opt.f
         ),
         model: format!("2e5 samples; {}", ma::describe(&m_opts)),
-        verdict: "no paper figure in SPEC.md".into(),
+        verdict: "no paper figure in docs/references.md".into(),
     });
     runs.push(("master GA".to_string(), mga));
 

@@ -92,7 +92,7 @@ pub struct Scenario {
     pub teleop: Option<TeleopSection>,
 }
 
-/// `[master]`: the master arm M of SPEC §5 as the operator's input device.
+/// `[master]`: the master arm M of docs/references.md §5 as the operator's input device.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MasterSection {
@@ -157,7 +157,7 @@ pub struct TeleopSection {
     /// Render the haptic fixture and the cutting-force feedback. Default true.
     pub haptic: bool,
     /// Fixture stiffness in master space (N/m). Default 1000: a 1 mm slave deviation is felt
-    /// as 3 N; stable on every seed (from 2000 N/m on, some seeds limit-cycle: README).
+    /// as 3 N; stable on every seed (from 2000 N/m on, some seeds limit-cycle: docs/teleoperation.md).
     pub fixture_stiffness_n_m: f64,
     /// Fixture damping across the path (N·s/m). Default 5.
     pub fixture_damping_n_s_m: f64,
@@ -260,7 +260,7 @@ pub enum ControllerKind {
     /// The virtual fixture acting on the handle's pose from a 1 kHz IMU (`[imu]`) fused with
     /// the tracker by an error-state Kalman filter.
     ImuFusion,
-    /// Teleoperation (SPEC §5): the operator moves the master arm's handle, the robot of
+    /// Teleoperation (docs/references.md §5): the operator moves the master arm's handle, the robot of
     /// `[robot]` is the slave on a fixed mount; needs `[master]` and `[teleop]`.
     Teleoperation,
 }
@@ -271,7 +271,7 @@ pub enum ControllerKind {
 pub struct ControllerSection {
     /// The law.
     pub kind: ControllerKind,
-    /// Compensation workspace radius (mm; SPEC §1: 10).
+    /// Compensation workspace radius (mm; docs/references.md §1: 10).
     #[serde(default = "default_ws")]
     pub workspace_radius_mm: f64,
     /// Slider command rate limit (mm/s).
@@ -279,7 +279,7 @@ pub struct ControllerSection {
     pub max_rate_mm_s: f64,
     /// The constant-velocity filters' white-acceleration density ((m/s²)²/Hz;
     /// `predictive_fixture`, `imu_fusion`'s bone filter, the guard's). Default 0.004: the
-    /// tremor's acceleration, 0.27 m/s² RMS (0.15 mm at 8 Hz, SPEC §4's 50–250 µm), over a
+    /// tremor's acceleration, 0.27 m/s² RMS (0.15 mm at 8 Hz, docs/references.md §4's 50–250 µm), over a
     /// 20 Hz frame, σ²·T; a prior 4e-4–0.04.
     #[serde(default = "default_accel_psd")]
     pub accel_psd: f64,
@@ -289,7 +289,7 @@ pub struct ControllerSection {
     pub angular_accel_psd: f64,
     /// The bone marker's constant-velocity filter's white-acceleration density ((m/s²)²/Hz;
     /// `predictive_fixture`, `imu_fusion`, the guard). The bone is not held by a trembling
-    /// hand: it moves with respiration, SPEC §6's 1.96 ± 1.32 mm at 0.17–0.33 Hz. Default 1e-5:
+    /// hand: it moves with respiration, docs/references.md §6's 1.96 ± 1.32 mm at 0.17–0.33 Hz. Default 1e-5:
     /// the largest of those motions (3.3 mm peak to peak at 0.33 Hz, 5 mm/s² RMS) with its
     /// waveform's harmonics (×3), 0.015 m/s² RMS, over a 20 Hz frame, σ²·T; a prior 1e-6–1e-3
     /// (the upper end is the hand's own tremor scaled down tenfold in amplitude).
@@ -314,7 +314,7 @@ pub struct ControllerSection {
     /// sweeps/tremor_drives.toml with the paper's 23.7 mm/s drives 2 Hz lowers imu_fusion's
     /// attenuation from 5.9 to 2.7 dB (the extra slider motion asks saturated drives for
     /// more); with drives three times as fast (models/handheld/handheld_geared_6.urdf) and
-    /// `max_rate_mm_s` = 100 it raises it from 7.2 to 12.6 dB (README).
+    /// `max_rate_mm_s` = 100 it raises it from 7.2 to 12.6 dB (docs/scenarios.md).
     #[serde(default)]
     pub tremor_cutoff_hz: f64,
 }
@@ -347,7 +347,7 @@ fn default_rate() -> f64 {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoSection {
-    /// Servo (position-loop) rate (Hz; SPEC §3: EtherCAT at 1000 Hz).
+    /// Servo (position-loop) rate (Hz; docs/references.md §3: EtherCAT at 1000 Hz).
     pub rate_hz: f64,
     /// Position-loop gain (1/s): 150/s puts the loop's bandwidth (24 Hz) at the drive's
     /// acceleration limit for the 20 Hz command steps.
@@ -456,10 +456,10 @@ pub struct BoneSection {
     /// Voxel edge (mm, ≤ 0.2).
     #[serde(default = "default_voxel")]
     pub voxel_mm: f64,
-    /// Lamina thickness (mm; SPEC §1: 2–6).
+    /// Lamina thickness (mm; docs/references.md §1: 2–6).
     #[serde(default = "default_lamina")]
     pub lamina_thickness_mm: f64,
-    /// Bone left above the far side of the lamina (mm; SPEC §1: about 1).
+    /// Bone left above the far side of the lamina (mm; docs/references.md §1: about 1).
     #[serde(default = "default_margin")]
     pub safety_margin_mm: f64,
     /// Specific cutting energy u (J/mm³) of eq. "force × feed speed ≈ u × removal rate".
@@ -630,7 +630,7 @@ pub const ROBOT_URDF: Key = Key::other(
     "the handheld robot's URDF (`surgbench model handheld`), checked at load",
 )
 .rule("either robot.urdf or all of robot.r_mm, robot.R_mm, robot.L_mm");
-/// The robot by geometry: twice the paper's design box (SPEC §2, eq. 22–23: 20 ≤ r ≤ 30,
+/// The robot by geometry: twice the paper's design box (docs/references.md §2, eq. 22–23: 20 ≤ r ≤ 30,
 /// 30 ≤ R ≤ 50, 40 ≤ L ≤ 60 mm) on either side.
 pub const ROBOT_R: Key = Key::number(
     "robot.r_mm",
@@ -638,7 +638,7 @@ pub const ROBOT_R: Key = Key::number(
     "(none)",
     closed(10.0),
     closed(60.0),
-    "the paper optimises 20 ≤ r ≤ 30 mm (SPEC §2); half and twice that box; the model is generated and cached per geometry",
+    "the paper optimises 20 ≤ r ≤ 30 mm (docs/references.md §2); half and twice that box; the model is generated and cached per geometry",
 );
 const ROBOT_BIG_R: Key = Key::number(
     "robot.R_mm",
@@ -646,7 +646,7 @@ const ROBOT_BIG_R: Key = Key::number(
     "(none)",
     closed(15.0),
     closed(100.0),
-    "the paper optimises 30 ≤ R ≤ 50 mm; the prototype's base is 100 mm across (SPEC §2)",
+    "the paper optimises 30 ≤ R ≤ 50 mm; the prototype's base is 100 mm across (docs/references.md §2)",
 )
 .rule("R − r < L (the links reach the platform)");
 const ROBOT_L: Key = Key::number(
@@ -679,7 +679,7 @@ const WORKSPACE: Key = Key::number(
     "10",
     closed(0.1),
     closed(50.0),
-    "SPEC §1: 10 mm; the mechanism's strokes end well before 50 mm, and below 0.1 mm the fixture has no room to act",
+    "docs/references.md §1: 10 mm; the mechanism's strokes end well before 50 mm, and below 0.1 mm the fixture has no room to act",
 );
 const MAX_RATE: Key = Key::number(
     "controller.max_rate_mm_s",
@@ -687,7 +687,7 @@ const MAX_RATE: Key = Key::number(
     "50",
     closed(0.1),
     closed(1000.0),
-    "above the shipped drives' 23.7 mm/s; keep it above faster drives' top speed (50 throttles the 71 mm/s of handheld_geared_6.urdf: README); beyond 1 m/s the limit never acts, below 0.1 mm/s the sliders cannot follow a 2 mm/s hand",
+    "above the shipped drives' 23.7 mm/s; keep it above faster drives' top speed (50 throttles the 71 mm/s of handheld_geared_6.urdf: docs/scenarios.md); beyond 1 m/s the limit never acts, below 0.1 mm/s the sliders cannot follow a 2 mm/s hand",
 );
 const ACCEL_PSD: Key = Key::number(
     "controller.accel_psd",
@@ -711,7 +711,7 @@ const BONE_ACCEL_PSD: Key = Key::number(
     "1e-5",
     open(0.0),
     closed(100.0),
-    "a prior 1e-6–1e-3 (respiration's acceleration over a frame, SPEC §6); 100 trusts no model at all",
+    "a prior 1e-6–1e-3 (respiration's acceleration over a frame, docs/references.md §6); 100 trusts no model at all",
 );
 const BONE_ANGULAR_PSD: Key = Key::number(
     "controller.bone_angular_accel_psd",
@@ -743,7 +743,7 @@ const SERVO_RATE: Key = Key::number(
     "1000",
     closed(200.0),
     closed(100_000.0),
-    "SPEC §3: EtherCAT at 1 kHz; the teleoperation's 50 Hz velocity filter needs 200 Hz to stay well below Nyquist",
+    "docs/references.md §3: EtherCAT at 1 kHz; the teleoperation's 50 Hz velocity filter needs 200 Hz to stay well below Nyquist",
 )
 .rule("≤ physics.rate_hz");
 const SERVO_KP: Key = Key::number(
@@ -831,7 +831,7 @@ pub const LAMINA: Key = Key::number(
     "5",
     closed(0.5),
     closed(20.0),
-    "SPEC §1: 2–6 mm; no lamina is thicker than 20 mm or thinner than 0.5 mm",
+    "docs/references.md §1: 2–6 mm; no lamina is thicker than 20 mm or thinner than 0.5 mm",
 )
 .rule("≤ the block's depth (the mesh's z extent)");
 pub const MARGIN: Key = Key::number(
@@ -840,7 +840,7 @@ pub const MARGIN: Key = Key::number(
     "1",
     closed(0.0),
     closed(20.0),
-    "SPEC §1: about 1 mm of bone is left above the dura",
+    "docs/references.md §1: about 1 mm of bone is left above the dura",
 )
 .rule("< bone.lamina_thickness_mm");
 const SPECIFIC_ENERGY: Key = Key::number(
@@ -977,7 +977,7 @@ const TELEOP_STIFFNESS: Key = Key::number(
     "1000",
     closed(0.0),
     closed(20_000.0),
-    "stable up to 1000 N/m; the README's sweep goes to 20 000 N/m, where every seed is unstable",
+    "stable up to 1000 N/m; the sweep of docs/teleoperation.md goes to 20 000 N/m, where every seed is unstable",
 );
 const TELEOP_DAMPING: Key = Key::number(
     "teleop.fixture_damping_n_s_m",
@@ -985,7 +985,7 @@ const TELEOP_DAMPING: Key = Key::number(
     "5",
     closed(0.0),
     closed(100.0),
-    "5 N·s/m against the hand's 6 (README: passivity); 100 is 20 times the rendered default",
+    "5 N·s/m against the hand's 6 (docs/teleoperation.md: passivity); 100 is 20 times the rendered default",
 );
 const TELEOP_FORCE_SCALE: Key = Key::number(
     "teleop.force_feedback_scale",

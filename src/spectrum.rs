@@ -1,4 +1,4 @@
-//! Tremor attenuation: the power of the burr's motion in the tremor band (6–12 Hz, SPEC §6)
+//! Tremor attenuation: the power of the burr's motion in the tremor band (6–12 Hz, docs/references.md §6)
 //! relative to the handle's, from Welch's averaged periodograms of the two trajectories.
 //!
 //! Welch (1967): segments of 1024 samples (about 1 Hz resolution at 1 kHz) overlapping by half,
@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 /// Welch segment length (samples).
 pub const SEGMENT: usize = 1024;
 
-/// The tremor band (Hz), SPEC §6.
+/// The tremor band (Hz), docs/references.md §6.
 pub const TREMOR_BAND_HZ: [f64; 2] = [6.0, 12.0];
 
 /// Power of `x` (one sample per `dt` s) in `band` (Hz), summed over the axes, by Welch's

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The README's safety table from the safety sweeps' result folders.
+"""The safety table of docs/scenarios.md from the safety sweeps' result folders.
 
     python3 sweeps/safety_table.py results/                  # the guarded cells
     python3 sweeps/safety_table.py results/ --guard false    # the unguarded ones

@@ -76,7 +76,7 @@ fn assisted_combined_error_is_below_one_millimetre() {
 }
 
 /// The calibration was fitted on seeds 1001…; the scenario's seeds 1…5 must land within two
-/// standard errors of the paper's five-repetition means (sd 0.29 and 0.41 mm, SPEC §4).
+/// standard errors of the paper's five-repetition means (sd 0.29 and 0.41 mm, docs/references.md §4).
 #[test]
 fn unassisted_lies_within_the_calibration_band() {
     let u = &runs().unassisted;
@@ -132,7 +132,7 @@ fn loops_stay_closed_within_ten_micrometres_over_whole_runs() {
 /// With exact registration (the ideal world) the fixture keeps the burr above the boundary.
 /// With the real experiment's errors it need not: a probe pick 0.15 mm (sd) off in depth moves
 /// the path the robot follows towards the boundary, and `surgbench predict` reports how often
-/// the burr then crosses it (README).
+/// the burr then crosses it (docs/scenarios.md).
 #[test]
 fn the_burr_never_crosses_the_safety_boundary_when_assisted_in_the_ideal_world() {
     for name in ["paper_assisted.toml", "respiration_assisted.toml"] {

@@ -1,4 +1,4 @@
-//! Acceptance of the master arm M in a rapier world (SPEC §5): the committed URDF loads through
+//! Acceptance of the master arm M in a rapier world (docs/references.md §5): the committed URDF loads through
 //! the shared loader, the double parallelogram keeps θ₄ = −θ₂ − θ₃ mechanically (j4 has no
 //! motor; θ₄ is read from the bodies), and the rapier chain's wrist point agrees with the
 //! controller crate's closed-form FK within 0.01 mm over random configurations in Table 1's
@@ -165,7 +165,7 @@ fn move_and_measure(
 fn master_rapier_chain_matches_closed_form_fk_and_keeps_the_coupling() {
     let path = master_file();
     let geom = surgbench::models::master_geometry_of(&path).expect("geometry of the master URDF");
-    // Frame 0 z up (the arm works below the shoulder, README), turned and shifted in the world
+    // Frame 0 z up (the arm works below the shoulder, docs/teleoperation.md), turned and shifted in the world
     // so that the comparison exercises base pose × fk.
     let base = Isometry3::from_parts(
         Translation3::new(0.2, -0.1, 0.6),

@@ -700,7 +700,7 @@ fn committed_tool_files_are_the_generators_output() {
 
 /// Every committed mesh is a closed surface (`models::open_edge`: welded at its exact vertex
 /// coordinates, every directed edge appears once and its reverse once: no boundary edge, no
-/// edge of three or four faces, consistent orientation). The models README says so.
+/// edge of three or four faces, consistent orientation). models/README.md says so.
 #[test]
 fn every_committed_mesh_is_watertight() {
     let mut meshes: Vec<String> = tree_under(&repo().join("models"))

@@ -213,7 +213,7 @@ fn case(in_range_weight: u32) -> impl Strategy<Value = (&'static str, &'static K
         .prop_flat_map(move |(s, k)| (Just(s), Just(k), value_for(k, s, in_range_weight)))
 }
 
-/// The robot's geometry keys, with the prototype's values (SPEC §2: r = 20, R = 38, L = 53 mm).
+/// The robot's geometry keys, with the prototype's values (docs/references.md §2: r = 20, R = 38, L = 53 mm).
 const GEOMETRY: [(&str, f64); 3] = [
     ("robot.r_mm", 20.0),
     ("robot.R_mm", 38.0),

@@ -1,6 +1,6 @@
 //! Issue 12's tremor acceptance, paired by seed: `imu_fusion` against the paper's law on the
 //! paper's assisted pass (`scenarios/paper_assisted.toml`, every error source on). The full
-//! measurement is `sweeps/tremor_drives.toml` (20 seeds per cell, README); this keeps its
+//! measurement is `sweeps/tremor_drives.toml` (20 seeds per cell, docs/scenarios.md); this keeps its
 //! headline cell honest on the first 8 of those seeds.
 
 mod common;
@@ -39,7 +39,7 @@ fn runs(s: &surgbench::compile::LoadedScenario, seeds: &[u64]) -> Vec<RunResult>
 /// filter, `imu_fusion` attenuates the 6–12 Hz band by at least 10 dB more than the paper's
 /// law (mean of the paired differences), and lowers the combined error with a 95 % CI of the
 /// paired difference that excludes zero. (On the shipped 23.7 mm/s drives it does not reach
-/// 10 dB: README, "Measured on paper_assisted".)
+/// 10 dB: docs/scenarios.md, "Tremor attenuation, paired by seed".)
 #[test]
 fn imu_fusion_on_drives_fast_enough_for_tremor_attenuates_it_10_db_more_than_the_papers_law() {
     let urdf = common::scenario_path("../models/handheld/handheld_geared_6.urdf");

@@ -14,7 +14,7 @@
 #
 # The image must hold the binary on PATH, the scenarios and models at /scenarios and /models (a
 # sweep file names its scenario relative to itself, e.g. "../scenarios/paper_assisted.toml") and
-# /bin/sh (for the merge's glob); see the README for a four-line Dockerfile.
+# /bin/sh (for the merge's glob); see docs/sweeps.md for a four-line Dockerfile.
 #
 # Lines to edit are marked "EDIT". The number of shards appears three times (completions,
 # --shards, SHARDS of the merge) and must be the same in all three.

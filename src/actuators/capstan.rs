@@ -1,4 +1,4 @@
-//! The capstan (cable) drive of one of the master's position joints J1–J3 (SPEC §5: "Maxon DC
+//! The capstan (cable) drive of one of the master's position joints J1–J3 (docs/references.md §5: "Maxon DC
 //! motor + encoder, cable/capstan drive: multi-turn single-layer winding in a helical grooved
 //! drum, with a tensioner"): a two-mass model, motor rotor and joint coupled by the cable's
 //! elasticity.
@@ -37,7 +37,7 @@ pub struct CapstanParams {
     pub rotor_inertia_kg_m2: f64,
     /// Torsional stiffness of the cable loop at the joint (N·m/rad). Default 2800: two strands
     /// of 0.6 mm 7×19 steel rope (EA ≈ 17 kN on the metallic section), 30 mm free span each,
-    /// on a 50 mm sector: k = 2·(EA/ℓ)·r² ≈ 2.8e3 N·m/rad (a model choice: SPEC gives no
+    /// on a 50 mm sector: k = 2·(EA/ℓ)·r² ≈ 2.8e3 N·m/rad (a model choice: docs/references.md gives no
     /// figure).
     pub cable_stiffness_nm_per_rad: f64,
     /// Coulomb friction of motor and capstan, joint side (N·m). Default 0.02: a graphite-brush

@@ -1,4 +1,4 @@
-//! The slider drives' embedded position loops (SPEC §3: EtherCAT servo at 1 kHz): from the
+//! The slider drives' embedded position loops (docs/references.md §3: EtherCAT servo at 1 kHz): from the
 //! slider command and the encoder reading to the velocity command of each drive. The loop law
 //! itself is the controller crate's [`SliderServo`] (it would run on the drive).
 

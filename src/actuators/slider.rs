@@ -1,4 +1,4 @@
-//! The slider drives of the handheld robot H (SPEC §2: "servo motor + planetary gearbox + ball
+//! The slider drives of the handheld robot H (docs/references.md §2: "servo motor + planetary gearbox + ball
 //! screw"): each realises its velocity command within its speed and acceleration limits; the
 //! world turns the realised velocity into rapier's force-limited joint motor (the drive's inner
 //! velocity loop).

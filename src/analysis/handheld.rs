@@ -1,4 +1,4 @@
-//! Good workspace, occupied space and space utilisation of the handheld robot H (SPEC.md §2,
+//! Good workspace, occupied space and space utilisation of the handheld robot H (docs/references.md §2,
 //! eq. 18–23).
 //!
 //! A point P is in the good workspace when every slider is within its stroke (0 ≤ q_i ≤ q_max),

@@ -1,4 +1,4 @@
-//! Dexterity indices of the master manipulator M over its workspace (SPEC §5, eq. 13–19).
+//! Dexterity indices of the master manipulator M over its workspace (docs/references.md §5, eq. 13–19).
 //!
 //! κ = σ_max/σ_min of a Jacobian at the wrist point P; the global conditioning index
 //! η = mean of 1/κ over the workspace (Gosselin); the fluctuation σ of 1/κ (eq. 19, printed
@@ -142,7 +142,7 @@ pub const POOR_BELOW: f64 = 0.2;
 /// Lower limit of the "good" dexterity class: 1/κ ≥ 0.5 is good, 0.2 ≤ 1/κ < 0.5 medium.
 pub const GOOD_FROM: f64 = 0.5;
 
-/// The paper's search box for (a2, a3, a4), millimetres (SPEC §5).
+/// The paper's search box for (a2, a3, a4), millimetres (docs/references.md §5).
 pub const PAPER_BOUNDS_MM: [(f64, f64); 3] = [(200.0, 300.0), (150.0, 200.0), (90.0, 110.0)];
 
 /// The paper's comprehensive index at the initial design (250/175/100 mm): f_b = 0.3315.
@@ -210,7 +210,7 @@ pub fn validate(geom: &MasterGeometry) -> Result<(), String> {
 }
 
 /// [`validate`] plus the paper's search box [`PAPER_BOUNDS_MM`] (200 ≤ a2 ≤ 300,
-/// 150 ≤ a3 ≤ 200, 90 ≤ a4 ≤ 110 mm), which contains the minimum link lengths of SPEC §5.
+/// 150 ≤ a3 ≤ 200, 90 ≤ a4 ≤ 110 mm), which contains the minimum link lengths of docs/references.md §5.
 pub fn validate_paper_bounds(geom: &MasterGeometry) -> Result<(), String> {
     validate(geom)?;
     for ((name, v), (lo, hi)) in [("a2", geom.a2_m), ("a3", geom.a3_m), ("a4", geom.a4_m)]
@@ -767,7 +767,7 @@ pub fn reachable_volume_quadrature_mm3(geom: &MasterGeometry) -> f64 {
     JOINT_RANGES[0].width() * geom.a2_m * geom.a3_m * acc * 1e9
 }
 
-/// The design space of SPEC.md §5 (a2, a3, a4 in mm), as used by the optimiser.
+/// The design space of docs/references.md §5 (a2, a3, a4 in mm), as used by the optimiser.
 pub const DESIGN_BOUNDS_MM: [(f64, f64); 3] = PAPER_BOUNDS_MM;
 
 /// A one-line description of the model choices, for reports.

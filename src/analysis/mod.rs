@@ -1,5 +1,5 @@
 //! Design analysis of both papers: the handheld robot's good workspace and space utilisation
-//! (SPEC.md §2) and the master arm's dexterity indices (SPEC.md §5).
+//! (docs/references.md §2) and the master arm's dexterity indices (docs/references.md §5).
 
 pub mod handheld;
 pub mod master;

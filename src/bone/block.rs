@@ -45,7 +45,7 @@ pub struct BoneConfig {
     pub size_m: [f64; 3],
     /// Voxel edge `h`, m; default 0.2 mm, at most [`MAX_VOXEL_M`].
     pub voxel_m: f64,
-    /// Lamina thickness, m (SPEC §1: 2–6 mm; default 5 mm): the far side of the lamina is the
+    /// Lamina thickness, m (docs/references.md §1: 2–6 mm; default 5 mm): the far side of the lamina is the
     /// plane `z = −lamina_thickness_m`.
     pub lamina_thickness_m: f64,
     /// Inner cortical bone left above the far side of the lamina, m (default 1 mm): the safety

@@ -1,4 +1,4 @@
-//! Specific-energy cutting force (SPEC §6: "force × feed speed ≈ u × removal rate; u is a
+//! Specific-energy cutting force (docs/references.md §6: "force × feed speed ≈ u × removal rate; u is a
 //! calibration constant").
 
 use super::error::{invalid, BoneError};
@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Feed speed below which the feed force fades linearly to zero, m/s (0.5 mm/s, a quarter of
-/// the nominal 2 mm/s feed): `F = u·A·min(|v| / v_min, 1)`. From SPEC §6's balance
+/// the nominal 2 mm/s feed): `F = u·A·min(|v| / v_min, 1)`. From docs/references.md §6's balance
 /// `F·|v| = u·MRR` with `MRR = A·|v|`, regularised as `F = u·MRR / max(|v|, v_min)`: a burr
 /// standing still in material removes nothing and is pushed by nothing.
 pub const MIN_FEED_SPEED_M_PER_S: f64 = 0.5e-3;
@@ -39,11 +39,11 @@ pub trait Material {
 ///   orders of magnitude below any crushing strength of bone or bone foam (tens of MPa), because
 ///   the spindle, not the feed, supplies almost all the cutting power (u_material · MRR ≈ 0.6 W at
 ///   50 MPa and 12.6 mm³/s, against 1.5 N × 2 mm/s = 3 mW of feed power). It is a calibration
-///   constant (SPEC §6), not a material property.
+///   constant (docs/references.md §6), not a material property.
 /// * `friction_coefficient` μ = 0.3: the order of measured bone-tissue friction (Shacham,
 ///   Castel & Gefen, J. Biomech. Eng. 132(8), 2010: bone-muscle μ 0.29–0.36, plateau ≈ 0.3). No
 ///   burr-on-bone "walking" coefficient was found; treat it as a calibration constant too.
-/// * `spindle_rpm` 15 000 (the paper's grinder, SPEC §2). Only its sign (rotation sense about
+/// * `spindle_rpm` 15 000 (the paper's grinder, docs/references.md §2). Only its sign (rotation sense about
 ///   the spindle axis) and whether it is zero enter the model.
 /// * `filter_time_constant_s` 20 ms: the burr velocity, whose direction is the feed's, is
 ///   low-pass filtered (tremor turns it at 6–12 Hz; the window is the one the earlier
@@ -126,7 +126,7 @@ pub fn groove_cross_section_m2(radius_m: f64, centre_depth_m: f64) -> f64 {
 /// The stateful force model: call [`CuttingForce::step`] once per time step, after
 /// [`super::Bone::cut`] at the burr's pose.
 ///
-/// Model (SPEC §6, specific energy: `F·|v| = u·MRR`, and for a steady cut `MRR = A·|v|`, so
+/// Model (docs/references.md §6, specific energy: `F·|v| = u·MRR`, and for a steady cut `MRR = A·|v|`, so
 /// `F = u·A`): the feed-resisting force is `u·A·min(|v| / v_min, 1)` along `−v̂`, `v` the burr's
 /// velocity relative to the bone (low-pass filtered, exact discretisation
 /// `α = 1 − e^{−Δt/τ}`) and `A` the engaged cross-section: the projection on the plane normal

@@ -1,6 +1,6 @@
 //! The bone block being ground: a voxel model with material removal, the safety boundary above
-//! the dura, and a specific-energy cutting-force model (SPEC §1, §4, §6; RAPIER_NOTES "The bone
-//! as parry Voxels").
+//! the dura, and a specific-energy cutting-force model (docs/references.md §1, §4, §6,
+//! and §9 "The bone as parry Voxels").
 //!
 //! # Bone frame
 //!
@@ -8,7 +8,7 @@
 //! across, `z` up out of the bone. The block occupies `z ∈ [−T, 0]`. The top
 //! [`BoneConfig::lamina_thickness_m`] is the lamina (its far side is `z = −lamina_thickness`);
 //! the safety boundary is `z = −(lamina_thickness − safety_margin)`, leaving `safety_margin` of
-//! inner cortical bone (SPEC §1: "leaves about 1 mm").
+//! inner cortical bone (docs/references.md §1: "leaves about 1 mm").
 //!
 //! # Voxels
 //!
@@ -29,7 +29,7 @@
 //!
 //! # Cutting
 //!
-//! The burr is a sensor, not a rigid contact (RAPIER_NOTES: removing only the voxels whose
+//! The burr is a sensor, not a rigid contact (docs/references.md §9: removing only the voxels whose
 //! centres are inside the burr stalls a rigid-contact cut after one layer). [`Bone::cut`] removes
 //! every filled voxel whose centre is inside the closed burr sphere; the force on the tool is
 //! modelled by [`CuttingForce`] from the engaged cross-section (the bone's

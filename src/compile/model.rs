@@ -73,7 +73,7 @@ impl Rates {
     }
 }
 
-/// The master arm's part of a teleoperated model (SPEC §5).
+/// The master arm's part of a teleoperated model (docs/references.md §5).
 #[derive(Clone, Debug)]
 pub struct TeleopModel {
     /// The master's URDF, read once.
@@ -102,7 +102,7 @@ pub struct TeleopModel {
 impl TeleopModel {
     /// Resolution of the wrist's joint encoders (rad per count): the capstans' encoder
     /// (`encoder_counts_per_rev`, 4096 lines ×4) read at the joint, with no reduction (a model
-    /// choice: SPEC gives no figure for the wrist); 0.38 mrad.
+    /// choice: docs/references.md gives no figure for the wrist); 0.38 mrad.
     pub fn wrist_encoder_resolution_rad(&self) -> f64 {
         std::f64::consts::TAU / self.capstan.encoder_counts_per_rev as f64
     }

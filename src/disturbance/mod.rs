@@ -3,7 +3,7 @@
 //!
 //! Every model is seeded and deterministic, works in SI units (m, s, rad) with `f64` and
 //! nalgebra types, allocates only at construction and does no I/O, except the CSV loader of
-//! [`operator::Replay`]. The figures behind every default are those of SPEC.md §6 (literature)
+//! [`operator::Replay`]. The figures behind every default are those of docs/references.md §6 (literature)
 //! and §4 (the paper's unassisted grinding result); each default cites its source.
 
 pub mod operator;

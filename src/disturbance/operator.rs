@@ -1,5 +1,5 @@
 //! The simulated surgeon's hand: where the operator wants the tool's reference point P_N to be,
-//! in the task frame S of SPEC.md §4 (origin at the path start Q₁, X_s along Q₁→Q₂, Y_s lateral,
+//! in the task frame S of docs/references.md §4 (origin at the path start Q₁, X_s along Q₁→Q₂, Y_s lateral,
 //! Z_s normal to the bone surface pointing out of the bone).
 //!
 //! The hand target is the sum of five parts, each available through its own getter so a recorder
@@ -9,20 +9,20 @@
 //! target(t) = start_offset + voluntary(t) + drift(t) + tremor(t) + correction(t)
 //! ```
 //!
-//! * **voluntary**: steady motion along +X_s at `speed_m_s` (SPEC.md §4: "about 2 mm/s").
-//! * **drift**: a Gauss–Markov process per axis, sub-Hz corner, mm scale (SPEC.md §6:
+//! * **voluntary**: steady motion along +X_s at `speed_m_s` (docs/references.md §4: "about 2 mm/s").
+//! * **drift**: a Gauss–Markov process per axis, sub-Hz corner, mm scale (docs/references.md §6:
 //!   "low-frequency drift / voluntary error, sub-Hz, mm scale; dominates the unassisted 1.38 mm
 //!   error"): by default two cascaded Ornstein–Uhlenbeck stages (see
 //!   [`OperatorParams::drift_order`] for why not one).
 //! * **tremor**: a sum of sinusoids in the 6–12 Hz band with random phases and slowly varying
-//!   amplitudes (SPEC.md §6: "band 6–12 Hz, multi-frequency, not one sine; 50–250 µm RMS for a
+//!   amplitudes (docs/references.md §6: "band 6–12 Hz, multi-frequency, not one sine; 50–250 µm RMS for a
 //!   held tool").
-//! * **correction**: intermittent visuomotor corrections after McRuer's crossover model (SPEC.md
+//! * **correction**: intermittent visuomotor corrections after McRuer's crossover model (docs/references.md
 //!   §6: "effective delay about 0.1–0.3 s; crossover about 2–5 rad/s; corrections are
 //!   intermittent and sub-Hz"), see [`OperatorParams::correction_gain`] for the crossover
 //!   relation.
 //!
-//! [`HandImpedance`] couples the target to the handle (SPEC.md §6 hand–arm impedance), and
+//! [`HandImpedance`] couples the target to the handle (docs/references.md §6 hand–arm impedance), and
 //! [`Replay`] replays a recorded hand trajectory from CSV instead of the model.
 
 use super::random::Gaussian;
@@ -50,14 +50,14 @@ pub const DELAY_BUFFER_RESOLUTION_S: f64 = 1e-4;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OperatorParams {
-    /// Voluntary speed along +X_s (m/s). Default 0.002: SPEC.md §4, "one operator moves at
+    /// Voluntary speed along +X_s (m/s). Default 0.002: docs/references.md §4, "one operator moves at
     /// about 2 mm/s along Q₁Q₂".
     pub speed_m_s: f64,
     /// Initial placement error of the reference point in the task frame (m). Default
     /// [0, 0, 0]: the paper gives no figure; scenarios set it.
     pub start_offset_m: [f64; 3],
     /// Stationary RMS of the drift per axis [X_s, Y_s, Z_s] (m). Default [1.1, 2.3, 1.5] mm:
-    /// calibrated (SPEC.md §4 says to calibrate the operator on the unassisted run) so that the
+    /// calibrated (docs/references.md §4 says to calibrate the operator on the unassisted run) so that the
     /// closed unassisted loop (burr = hand target, the operator correcting the Y_s, Z_s
     /// deviation it sees, all other defaults) gives mean depth 0.77 mm and mean horizontal
     /// 1.06 mm over 10 s runs (paper: 0.77 ± 0.29 and 1.08 ± 0.41 mm; the mean 3-D distance is
@@ -79,23 +79,23 @@ pub struct OperatorParams {
     /// Both are scaled to the stationary RMS `drift_rms_m`.
     pub drift_order: u8,
     /// Corner frequency f_c = 1/(2π τ) of each drift stage (Hz); with `drift_order` 2 the
-    /// −3 dB point of the PSD is at 0.644 f_c. Default 0.2 Hz: SPEC.md §6, "sub-Hz".
+    /// −3 dB point of the PSD is at 0.644 f_c. Default 0.2 Hz: docs/references.md §6, "sub-Hz".
     pub drift_corner_hz: f64,
     /// Effective visual delay τ between what the operator sees and the correction it triggers
-    /// (s). Default 0.2 s: SPEC.md §6, "effective delay about 0.1–0.3 s".
+    /// (s). Default 0.2 s: docs/references.md §6, "effective delay about 0.1–0.3 s".
     pub visual_delay_s: f64,
     /// Dead zone (m): a component of the perceived error with magnitude at or below this is
     /// not acted upon. Default 0.3 mm: a model choice (about half the width of a drawn pen
-    /// line, the unassisted operator's reference), not a SPEC.md figure.
+    /// line, the unassisted operator's reference), not a docs/references.md figure.
     pub visual_threshold_m: f64,
-    /// Interval T between correction decisions (s). Default 0.5 s (2 Hz): SPEC.md §6,
+    /// Interval T between correction decisions (s). Default 0.5 s (2 Hz): docs/references.md §6,
     /// "corrections are intermittent and sub-Hz"; 0.5 s also covers delay + sub-movement
     /// (0.2 + 0.3 s), so that each decision sees the completed effect of the previous one.
     pub correction_interval_s: f64,
     /// Fraction g of the (estimated) current error removed by each correction (0–1). Each
     /// decision multiplies the error by (1 − g), so the loop's error decays as
     /// exp(−ω_c t) with ω_c = −ln(1 − g)/T, which is the closed-loop bandwidth of McRuer's
-    /// crossover model Y_p·Y_c ≈ ω_c e^{−τs}/s. SPEC.md §6's 2–5 rad/s with T = 0.5 s gives
+    /// crossover model Y_p·Y_c ≈ ω_c e^{−τs}/s. docs/references.md §6's 2–5 rad/s with T = 0.5 s gives
     /// g = 1 − e^{−ω_c T} ∈ [0.63, 0.92]. Default 0.78 (ω_c = 3.0 rad/s, mid-range). The
     /// delay, the intermittency and the sub-movement duration (≈ 0.6 s of effective lag) make
     /// the rejection of a moving drift much weaker than ω_c suggests: with the defaults the
@@ -103,15 +103,15 @@ pub struct OperatorParams {
     pub correction_gain: f64,
     /// Duration D of each corrective sub-movement, a minimum-jerk profile (s). Default 0.3 s:
     /// a model choice in the range of the sub-movement durations of the motor-control
-    /// literature (not a SPEC.md figure); must be > 0 (a correction is never a step).
+    /// literature (not a docs/references.md figure); must be > 0 (a correction is never a step).
     pub correction_duration_s: f64,
-    /// Number of tremor sinusoids per axis. Default 12: the brief; SPEC.md §6 only says
+    /// Number of tremor sinusoids per axis. Default 12: the brief; docs/references.md §6 only says
     /// "multi-frequency, not one sine".
     pub tremor_components: usize,
-    /// Tremor RMS per axis (m). Default 100 µm: SPEC.md §6, "50–250 µm RMS for a held tool".
+    /// Tremor RMS per axis (m). Default 100 µm: docs/references.md §6, "50–250 µm RMS for a held tool".
     pub tremor_rms_m: f64,
     /// Tremor band [low, high] (Hz); component frequencies are drawn stratified in it.
-    /// Default [6, 12]: SPEC.md §6, "band 6–12 Hz".
+    /// Default [6, 12]: docs/references.md §6, "band 6–12 Hz".
     pub tremor_band_hz: [f64; 2],
     /// Range [low, high] of the frequencies of the tremor components' amplitude envelopes (Hz).
     /// Default [0.5, 1.0]: the brief ("slowly varying amplitudes").
@@ -120,7 +120,7 @@ pub struct OperatorParams {
     /// A·(1 + m·sin(2π f_e t + φ_e)), 0 ≤ m ≤ 1. Default 0.5: a model choice.
     pub tremor_envelope_depth: f64,
     /// Log-sd of the tremor RMS between trials: each trial's RMS is `tremor_rms_m` · e^(σZ).
-    /// Default 0.489 = ln(250/50) / (2 · 1.645): SPEC §6's 50–250 µm read as the 90 % range of
+    /// Default 0.489 = ln(250/50) / (2 · 1.645): docs/references.md §6's 50–250 µm read as the 90 % range of
     /// a log-normal (an upper figure: it spans operators as well as one operator's trials).
     pub tremor_trial_log_sd: f64,
     /// Log-sd of the drift RMS between trials (every axis by one factor e^(σZ)). Default 0.3:
@@ -128,7 +128,7 @@ pub struct OperatorParams {
     pub drift_trial_log_sd: f64,
     /// A handheld surgeon who hears the burr stop (a guard stopping the spindle) holds the
     /// handle where it is until it runs again, reacting to each change after `visual_delay_s`
-    /// (SPEC.md §6's 0.1–0.3 s; a simple auditory reaction falls within it). Default true;
+    /// (docs/references.md §6's 0.1–0.3 s; a simple auditory reaction falls within it). Default true;
     /// false is the worst case, a hand whose intended course and corrections go on while the
     /// bone holds the burr (the grip's spring winds up and flings the tool when it cuts again).
     /// Handheld runs of the operator model only.
@@ -220,7 +220,7 @@ const TREMOR_TRIAL: Key = Key::number(
     "0.489",
     closed(0.0),
     closed(1.5),
-    "SPEC §6's 50–250 µm as a 90 % range; 1.5 puts 5 % of trials beyond 12× the median",
+    "docs/references.md §6's 50–250 µm as a 90 % range; 1.5 puts 5 % of trials beyond 12× the median",
 );
 const DRIFT_TRIAL: Key = Key::number(
     "operator.drift_trial_log_sd",
@@ -237,7 +237,7 @@ const SPEED: Key = Key::number(
     "0.002",
     closed(0.0),
     closed(0.05),
-    "bone is ground at a few mm/s (SPEC §4: 2 mm/s); at 50 mm/s the 20 mm pass lasts 0.4 s",
+    "bone is ground at a few mm/s (docs/references.md §4: 2 mm/s); at 50 mm/s the 20 mm pass lasts 0.4 s",
 )
 .rule("with teleoperation, × teleop.scale (the hand's speed) ≤ 0.05 m/s too");
 const START_OFFSET: Key = Key::number(
@@ -256,7 +256,7 @@ const DRIFT_RMS: Key = Key::number(
     "[0.0011, 0.0023, 0.0015]",
     closed(0.0),
     closed(0.01),
-    "the calibrated drift is about 2 mm (SPEC §6: mm scale); 10 mm of RMS drift leaves the compensation workspace",
+    "the calibrated drift is about 2 mm (docs/references.md §6: mm scale); 10 mm of RMS drift leaves the compensation workspace",
 )
 .array(3);
 const DRIFT_ORDER: Key = Key::integer(
@@ -273,7 +273,7 @@ const DRIFT_CORNER: Key = Key::number(
     "0.2",
     closed(0.001),
     closed(10.0),
-    "drift is sub-Hz (SPEC §6); below 1 mHz the correlation time exceeds any run (the noise increments vanish in floating point), above 10 Hz it is tremor",
+    "drift is sub-Hz (docs/references.md §6); below 1 mHz the correlation time exceeds any run (the noise increments vanish in floating point), above 10 Hz it is tremor",
 );
 const VISUAL_DELAY: Key = Key::number(
     "operator.visual_delay_s",
@@ -281,7 +281,7 @@ const VISUAL_DELAY: Key = Key::number(
     "0.2",
     closed(0.0),
     closed(2.0),
-    "SPEC §6: 0.1–0.3 s; sizes the percept buffer (delay / 0.1 ms entries)",
+    "docs/references.md §6: 0.1–0.3 s; sizes the percept buffer (delay / 0.1 ms entries)",
 );
 const VISUAL_THRESHOLD: Key = Key::number(
     "operator.visual_threshold_m",
@@ -298,7 +298,7 @@ const CORRECTION_INTERVAL: Key = Key::number(
     "0.5",
     closed(0.01),
     closed(10.0),
-    "corrections are intermittent and sub-Hz (SPEC §6); the model takes one decision per interval, so a tiny interval would spin through billions of decisions",
+    "corrections are intermittent and sub-Hz (docs/references.md §6); the model takes one decision per interval, so a tiny interval would spin through billions of decisions",
 );
 const CORRECTION_GAIN: Key = Key::number(
     "operator.correction_gain",
@@ -331,7 +331,7 @@ const TREMOR_RMS: Key = Key::number(
     "0.0001",
     closed(0.0),
     closed(0.001),
-    "SPEC §6: 50–250 µm RMS for a held tool",
+    "docs/references.md §6: 50–250 µm RMS for a held tool",
 );
 const TREMOR_BAND: Key = Key::number(
     "operator.tremor_band_hz",
@@ -339,7 +339,7 @@ const TREMOR_BAND: Key = Key::number(
     "[6, 12]",
     closed(0.0),
     closed(50.0),
-    "physiological tremor lies in 6–12 Hz (SPEC §6); 50 Hz keeps 20 physics steps per period at 1 kHz",
+    "physiological tremor lies in 6–12 Hz (docs/references.md §6); 50 Hz keeps 20 physics steps per period at 1 kHz",
 )
 .array(2)
 .rule("[low, high] with low ≤ high and high > 0");
@@ -869,21 +869,21 @@ impl Operator {
     }
 }
 
-/// The hand–arm impedance coupling the operator's target to the handle (SPEC.md §6, haptics
+/// The hand–arm impedance coupling the operator's target to the handle (docs/references.md §6, haptics
 /// literature, order of magnitude: mass 0.1–1 kg, damping 2–10 N·s/m, stiffness 100–1000 N/m,
 /// rising with grip force). Defaults are mid-range: 0.5 kg, 6 N·s/m, 500 N/m.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HandImpedance {
-    /// Effective hand mass moving with the handle (kg). Default 0.5 (SPEC.md §6: 0.1–1).
+    /// Effective hand mass moving with the handle (kg). Default 0.5 (docs/references.md §6: 0.1–1).
     pub mass_kg: f64,
-    /// Damping (N·s/m). Default 6 (SPEC.md §6: 2–10).
+    /// Damping (N·s/m). Default 6 (docs/references.md §6: 2–10).
     pub damping_n_s_m: f64,
-    /// Stiffness (N/m). Default 500 (SPEC.md §6: 100–1000).
+    /// Stiffness (N/m). Default 500 (docs/references.md §6: 100–1000).
     pub stiffness_n_m: f64,
     /// Time constant (s) with which the operator learns a steady load on the tool (the mean
     /// cutting force) and pushes against it, as against the tool's weight. Default 0.5 s: a
-    /// model choice, slower than the 0.1–0.3 s visuomotor delay of SPEC.md §6 (adaptation to
+    /// model choice, slower than the 0.1–0.3 s visuomotor delay of docs/references.md §6 (adaptation to
     /// a load builds over several corrections). Without it the 500 N/m grip would yield
     /// millimetres under a newton of feed force; 0 disables it.
     pub load_adaptation_time_s: f64,
@@ -914,7 +914,7 @@ const HAND_MASS: Key = Key::number(
     "0.5",
     closed(0.0),
     closed(5.0),
-    "SPEC §6: 0.1–1 kg of hand moves with the handle",
+    "docs/references.md §6: 0.1–1 kg of hand moves with the handle",
 );
 const HAND_DAMPING: Key = Key::number(
     "hand.damping_n_s_m",
@@ -922,7 +922,7 @@ const HAND_DAMPING: Key = Key::number(
     "6",
     closed(0.0),
     closed(100.0),
-    "SPEC §6: 2–10 N·s/m; the hand's force is applied explicitly once per step, so a much stiffer damper would make it unstable",
+    "docs/references.md §6: 2–10 N·s/m; the hand's force is applied explicitly once per step, so a much stiffer damper would make it unstable",
 );
 const HAND_STIFFNESS: Key = Key::number(
     "hand.stiffness_n_m",
@@ -930,7 +930,7 @@ const HAND_STIFFNESS: Key = Key::number(
     "500",
     closed(0.0),
     closed(10000.0),
-    "SPEC §6: 100–1000 N/m, rising with grip force; 10× the upper figure still leaves the explicit spring stable at 1 kHz",
+    "docs/references.md §6: 100–1000 N/m, rising with grip force; 10× the upper figure still leaves the explicit spring stable at 1 kHz",
 );
 const HAND_LOAD_ADAPTATION: Key = Key::number(
     "hand.load_adaptation_time_s",

@@ -31,14 +31,14 @@ use std::f64::consts::{PI, TAU};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RespirationParams {
-    /// Peak-to-peak 3-D excursion (m). Default 0 (off). SPEC.md §6: 1.96 ± 1.32 mm 3-D (10 open
-    /// posterior cases, prone, ventilated), 1.3–2.3 mm by level; SPEC.md §1: up to about 3 mm.
+    /// Peak-to-peak 3-D excursion (m). Default 0 (off). docs/references.md §6: 1.96 ± 1.32 mm 3-D (10 open
+    /// posterior cases, prone, ventilated), 1.3–2.3 mm by level; docs/references.md §1: up to about 3 mm.
     pub amplitude_m: f64,
-    /// Breathing rate (breaths/min). Default 15: mid-range of SPEC.md §6's 10–20 breaths/min.
+    /// Breathing rate (breaths/min). Default 15: mid-range of docs/references.md §6's 10–20 breaths/min.
     pub rate_bpm: f64,
     /// Direction of the motion in the world frame (normalised at construction). Default
     /// [0.1, 0.2, 1.0]: mostly vertical (world z is up), with a small cranio-caudal and lateral
-    /// part; a model choice, SPEC.md gives no direction.
+    /// part; a model choice, docs/references.md gives no direction.
     pub direction: [f64; 3],
     /// Lujan's exponent n in cos^{2n} (≥ 1; n = 1 is a sinusoid). Default 2 (Lujan et al.'s
     /// typical value).
@@ -79,7 +79,7 @@ const AMPLITUDE: Key = Key::number(
     "0",
     closed(0.0),
     closed(0.01),
-    "SPEC §6: 1.96 ± 1.32 mm, SPEC §1: up to about 3 mm; 10 mm is past any ventilated prone patient",
+    "docs/references.md §6: 1.96 ± 1.32 mm, docs/references.md §1: up to about 3 mm; 10 mm is past any ventilated prone patient",
 )
 .rule("0 with teleoperation");
 const RATE: Key = Key::number(
@@ -88,7 +88,7 @@ const RATE: Key = Key::number(
     "15",
     closed(1.0),
     closed(60.0),
-    "SPEC §6: 10–20 breaths/min under ventilation; 60 is a newborn's rate",
+    "docs/references.md §6: 10–20 breaths/min under ventilation; 60 is a newborn's rate",
 );
 const DIRECTION: Key = Key::number(
     "respiration.direction",

@@ -235,7 +235,7 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
     }
     let s0 = &first.summary;
     crate::outln!(
-        "max {:.4} mm, mean {:.4} mm, min {:.4} mm (requirement < {} mm, SPEC §1)",
+        "max {:.4} mm, mean {:.4} mm, min {:.4} mm (requirement < {} mm, docs/references.md §1)",
         s0.max_ap_mm,
         s0.mean_ap_mm,
         s0.min_ap_mm,

@@ -1,4 +1,4 @@
-//! The paper's experiments of the handheld robot (SPEC §4) on a unit as built, as commands:
+//! The paper's experiments of the handheld robot (docs/references.md §4) on a unit as built, as commands:
 //! the workspace ([`workspace`]), the positioning accuracy ([`positioning`]), and the unit's
 //! kinematic calibration ([`calibration`], beyond the paper).
 

@@ -1,11 +1,11 @@
-//! The paper's positioning-accuracy experiment (SPEC §4, eq. 25) on units as built: targets
+//! The paper's positioning-accuracy experiment (docs/references.md §4, eq. 25) on units as built: targets
 //! P1–P8 in a 20 mm sphere, 5 repetitions each, commanded through the controller's IK (the
 //! nominal one, or a calibration's) and measured by a coordinate-measuring machine (CMM);
 //! A_p = |commanded − mean of the measured points|.
 //!
 //! Each repetition starts from home (every slider at mid-stroke), as a repeated positioning
 //! test does. The CMM is modelled by its measurement noise: per-axis sd `cmm_sd_mm` (default
-//! 1 µm: a bridge CMM's few-µm class figure, SPEC §7, read as its 2σ), in the robot's base
+//! 1 µm: a bridge CMM's few-µm class figure, docs/references.md §7, read as its 2σ), in the robot's base
 //! frame (the base's datum features taken as exactly registered).
 
 use super::bench::Bench;
@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::Serialize;
 
-/// The paper's targets (mm, base frame), SPEC §4.
+/// The paper's targets (mm, base frame), docs/references.md §4.
 pub const TARGETS_MM: [(&str, [f64; 3]); 8] = [
     ("P1", [-4.494, 4.494, 178.192]),
     ("P2", [4.494, 4.494, 178.192]),
@@ -28,10 +28,10 @@ pub const TARGETS_MM: [(&str, [f64; 3]); 8] = [
     ("P8", [7.070, -7.070, 178.192]),
 ];
 
-/// Repetitions per target (SPEC §4).
+/// Repetitions per target (docs/references.md §4).
 pub const REPETITIONS: usize = 5;
 
-/// The design requirement (SPEC §1): absolute positioning accuracy below 1 mm.
+/// The design requirement (docs/references.md §1): absolute positioning accuracy below 1 mm.
 pub const REQUIREMENT_MM: f64 = 1.0;
 
 /// Default CMM noise, per-axis sd (mm).

@@ -1,4 +1,4 @@
-//! The paper's workspace experiment (SPEC §4) on a unit as built: the burr driven to each axis
+//! The paper's workspace experiment (docs/references.md §4) on a unit as built: the burr driven to each axis
 //! limit and measured by the tracker (the range along x, y and z), then a sphere of radius 10 mm
 //! traced continuously and its deviation from the sphere measured.
 //!
@@ -19,7 +19,7 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::Serialize;
 
-/// The sphere's radius (SPEC §1: a workspace sphere of radius 10 mm).
+/// The sphere's radius (docs/references.md §1: a workspace sphere of radius 10 mm).
 pub const SPHERE_RADIUS_MM: f64 = 10.0;
 /// Spiral turns of the trace.
 const TURNS: f64 = 8.0;

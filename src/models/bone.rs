@@ -1,4 +1,4 @@
-//! The bone test block mesh (SPEC §4: Sawbones 50 PCF artificial bone).
+//! The bone test block mesh (docs/references.md §4: Sawbones 50 PCF artificial bone).
 
 use super::files::ModelError;
 use super::solids::Solid;

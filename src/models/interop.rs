@@ -356,7 +356,7 @@ pub(crate) struct MjcfOptions<'a> {
     pub root_quat: UnitQuaternion<f64>,
 }
 
-/// Integration step of the MJCF files (s): the bench's 1 kHz servo rate (SPEC §3) halved, so
+/// Integration step of the MJCF files (s): the bench's 1 kHz servo rate (docs/references.md §3) halved, so
 /// that MuJoCo's stiffest soft constraint (time constant 2 steps) holds the loops within 1 µm.
 pub const MJCF_TIMESTEP_S: f64 = 0.0005;
 

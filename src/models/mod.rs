@@ -3,9 +3,9 @@
 //! conventions and the URDF extension (`xmlns:surgbench="urn:surgbench:urdf:1"`).
 //!
 //! * [`handheld_urdf`] / [`write_handheld_model`]: H at any valid [`HandheldGeometry`], base
-//!   link frame = the paper's frame O-xyz (SPEC §2).
+//!   link frame = the paper's frame O-xyz (docs/references.md §2).
 //! * [`master_urdf`] / [`write_master_model`]: M at any [`MasterGeometry`], base link frame =
-//!   frame 0 of the modified D-H table (SPEC §5); every joint reproduces
+//!   frame 0 of the modified D-H table (docs/references.md §5); every joint reproduces
 //!   `controller::master::dh_frames`.
 //! * [`bone_block_stl`]: the Sawbones-like test block.
 //! * [`read_extensions`] / [`load_urdf`]: the extension elements that a standard URDF parser

@@ -30,7 +30,7 @@
 //! between `f_min` and `f_avg`, a nearly converged population still mutates its worse half
 //! strongly: the population mean then shows short bursts (re-diversification, as S&P intend)
 //! while the elites keep the best. The paper's fixed
-//! crossover probability (0.8) is used instead of S&P's adaptive `p_c`, as SPEC §2 states.
+//! crossover probability (0.8) is used instead of S&P's adaptive `p_c`, as docs/references.md §2 states.
 
 use super::common::{
     cmp_fitness, feasible_min_mean, progress_bar, sanitize, Bounds, GenStats, OptResult, Problem,
@@ -64,7 +64,7 @@ pub struct GaSettings {
 }
 
 impl GaSettings {
-    /// The handheld robot's optimisation (SPEC §2, eq. 22–23): population 200, crossover 0.8,
+    /// The handheld robot's optimisation (docs/references.md §2, eq. 22–23): population 200, crossover 0.8,
     /// adaptive mutation, 100 generations, 40 elites.
     pub fn paper_handheld() -> Self {
         Self {
@@ -81,7 +81,7 @@ impl GaSettings {
         }
     }
 
-    /// The master manipulator's optimisation (SPEC §5): population 200, 120 generations.
+    /// The master manipulator's optimisation (docs/references.md §5): population 200, 120 generations.
     /// The master paper gives no crossover probability or elite count; this bench uses the
     /// handheld paper's 0.8 and 40 so that both GA runs share one configuration.
     pub fn paper_master() -> Self {

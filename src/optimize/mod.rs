@@ -4,8 +4,8 @@
 //!
 //! * [`ga`] — an own real-coded genetic algorithm (tournament selection, simulated binary
 //!   crossover, elitism, adaptive mutation after Srinivas & Patnaik 1994). This is the method
-//!   both papers use (SPEC §2: population 200, crossover 0.8, adaptive mutation, 100
-//!   generations, 40 elites; SPEC §5: population 200, 120 generations).
+//!   both papers use (docs/references.md §2: population 200, crossover 0.8, adaptive mutation, 100
+//!   generations, 40 elites; docs/references.md §5: population 200, 120 generations).
 //! * [`de`] — differential evolution from the `metaheuristics-nature` crate, as an independent
 //!   cross-check of the GA's optimum.
 //!

@@ -1,5 +1,5 @@
 //! The simulated surgeon of one repetition: where it intends the tool to be (the operator model
-//! or a replayed trajectory) and the hand that holds the handle on that course (SPEC §6: its
+//! or a replayed trajectory) and the hand that holds the handle on that course (docs/references.md §6: its
 //! impedance, the handle's inertia along the intended motion, the learned steady load).
 //!
 //! In a handheld run the hand holds the robot's base (its reference point P_N); in a
@@ -91,7 +91,7 @@ pub struct Hand {
 
 /// A handheld surgeon hears the burr stop (a guard stops it) and holds the handle where it is
 /// until it runs again: each change is acted upon once it has lasted the operator's
-/// `visual_delay_s` (SPEC §6: an effective delay of 0.1–0.3 s; a simple auditory reaction is
+/// `visual_delay_s` (docs/references.md §6: an effective delay of 0.1–0.3 s; a simple auditory reaction is
 /// within it), so a stop shorter than that goes unnoticed. Without it the model's intent walks
 /// on and its corrections of the deviation it sees accumulate while the bone holds the burr:
 /// the grip's spring winds up (13 mm, 7 N sideways after 1.5 s of intermittent stops,
@@ -208,9 +208,9 @@ impl Hand {
         };
         self.prev_velocity = target_vel_task;
         // The operator moves the handle along its intended trajectory (voluntary + drift +
-        // correction + tremor; SPEC §6's tremor figure is for a held tool): the hand's force
+        // correction + tremor; docs/references.md §6's tremor figure is for a held tool): the hand's force
         // carries the handle's inertia along it (M a, the human's internal model of the tool),
-        // and its impedance (K, B of SPEC §6) resists deviations from it, i.e. it sets how far
+        // and its impedance (K, B of docs/references.md §6) resists deviations from it, i.e. it sets how far
         // the cutting force pushes the handle off the intended path. The steady part of that
         // force is learned and pushed against (`load_adaptation_time_s`), as the tool's weight.
         let target = task_world * Point3::from(target_task);

@@ -19,7 +19,8 @@
 //!   5 capstans (teleop)        physics (sub-stepped)     motor torques, joints      cable springs
 //!   6 cutting                  physics                   burr pose in the bone      bone voxels,
 //!                                                                                   force on the tool
-//!   7 rapier step              physics                   every force above          the worlds
+//!   7 physics step             physics                   every force above          the mechanisms
+//!     (reduced or rapier)      (sub-stepped)                                        (src/world)
 //!   8 guard                    physics                   every body, the loops      stops a diverged
 //!                                                                                   run (exit code 3)
 //!   9 observers                physics (measured steps)  the Frame                  metrics, recorder

@@ -1,5 +1,6 @@
-//! The one loop of a repetition: the tick of ARCHITECTURE.md, for handheld and teleoperated runs
-//! alike (see the module documentation of [`super`] for what runs at which rate).
+//! The one loop of a repetition, for handheld and teleoperated runs alike: [`RunState`] holds
+//! everything it carries from tick to tick, [`RunState::step`] is one tick (the module
+//! documentation of [`super`] says what runs at which rate).
 
 use super::control::{Commands, Control, MasterMeasurements, Measurements};
 use super::hand::{Grip, Hand, Intent};

@@ -14,7 +14,7 @@ pub struct GuardSection {
     /// Guard the law (off by default: the paper's device has no guard).
     pub enabled: bool,
     /// The burr's lowest point is kept this far above the safety boundary (mm). Default 0.5:
-    /// about 4× the tracker's 0.12 mm RMS volumetric accuracy (SPEC §7), so that the
+    /// about 4× the tracker's 0.12 mm RMS volumetric accuracy (docs/references.md §7), so that the
     /// guard's estimate of the burr is inside it with margin; a prior 0.2–1 mm.
     pub margin_mm: f64,
     /// Tracking is lost after this long without a complete sample (s). Default 0.2: four
@@ -49,7 +49,7 @@ pub struct GuardSection {
     /// Measured on the IMU-fault pilot (100 seeds, 4 s runs): 0 (every disagreement off) stopped
     /// the spindle 1.5–2.3 s of the 4 s; 2 stopped it 0.8–1.2 s but let `locked` cross on 2
     /// seeds of 100 (the 50 ms after a bias jump ends, before the fusion notices); 1 in between
-    /// (README, "Beyond the paper's controller").
+    /// (docs/scenarios.md, "Beyond the paper's controller").
     pub disagreement_sigmas: f64,
 }
 

@@ -1,5 +1,5 @@
 //! The slider encoders: an incremental encoder on each servo motor, read through the planetary
-//! gearbox and the ball screw (SPEC.md §2: "servo motor + planetary gearbox + ball screw";
+//! gearbox and the ball screw (docs/references.md §2: "servo motor + planetary gearbox + ball screw";
 //! §2 prototype: "incremental encoder").
 
 use crate::disturbance::ParamError;
@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 /// `counts_per_rev` counts per motor turn, so one count is lead / (gear · counts) of slider
 /// travel.
 ///
-/// Defaults (Maxon-like; SPEC.md gives no figures, the URDF's actuator data will replace them):
+/// Defaults (Maxon-like; docs/references.md gives no figures, the URDF's actuator data will replace them):
 /// a 2048-line incremental encoder read in ×4 quadrature = 8192 counts/rev, a 19:1 planetary
 /// gearhead (a standard ratio of small planetary gearheads), a 1 mm-lead ball screw. Resolution
 /// 1 mm / (19 · 8192) ≈ 6.4 nm per count.

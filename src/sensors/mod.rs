@@ -1,4 +1,4 @@
-//! Sensors of the handheld robot H: the optical tracker (NDI Polaris Vega ST, SPEC.md §3 and §6)
+//! Sensors of the handheld robot H: the optical tracker (NDI Polaris Vega ST, docs/references.md §3 and §6)
 //! and the slider encoders.
 //!
 //! Both are seeded and deterministic, allocate only at construction, and work in SI units with

@@ -1,5 +1,5 @@
 //! The optical tracker: an NDI Polaris Vega ST at 20 Hz tracking the robot base's marker and the
-//! bone marker (SPEC.md §3), with the accuracy and latency figures of SPEC.md §6.
+//! bone marker (docs/references.md §3), with the accuracy and latency figures of docs/references.md §6.
 //!
 //! Per tracker frame k, at its own clock t_k = k / rate, each marker frame is measured with
 //!
@@ -37,28 +37,28 @@ pub const NORMAL_IQR: f64 = 1.348_979_500_392_163_5;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackerParams {
-    /// Frame rate (Hz). Default 20: SPEC.md §3, "NDI Polaris Vega ST at 20 Hz".
+    /// Frame rate (Hz). Default 20: docs/references.md §3, "NDI Polaris Vega ST at 20 Hz".
     pub rate_hz: f64,
-    /// Mean latency from measurement to delivery (s). Default 0.0142: SPEC.md §6, 14.2 ms.
+    /// Mean latency from measurement to delivery (s). Default 0.0142: docs/references.md §6, 14.2 ms.
     pub latency_s: f64,
-    /// Sd of the latency (s). Default 0.0018: SPEC.md §6, ± 1.8 ms.
+    /// Sd of the latency (s). Default 0.0018: docs/references.md §6, ± 1.8 ms.
     pub latency_jitter_s: f64,
-    /// Static translation noise, per-axis sd (m). Default 0.045 mm / √3 ≈ 0.026 mm: SPEC.md
+    /// Static translation noise, per-axis sd (m). Default 0.045 mm / √3 ≈ 0.026 mm: docs/references.md
     /// §6's static 0.045 mm RMSE read as a 3-D RMS of isotropic noise (RMSE² = 3σ²).
     pub noise_sd_m: f64,
     /// Per-axis sd of the translation noise at `dynamic_reference_speed_m_s`, static part
-    /// included (m). Default 0.09 mm / 1.349 ≈ 0.0667 mm: SPEC.md §6's dynamic 0.09 mm IQR
+    /// included (m). Default 0.09 mm / 1.349 ≈ 0.0667 mm: docs/references.md §6's dynamic 0.09 mm IQR
     /// (below 20 cm/s) read as the per-axis IQR of a normal error (IQR = 1.349σ), taken at the
     /// upper speed 20 cm/s (conservative). Had the IQR been that of the 3-D error magnitude
     /// (Maxwell, IQR ≈ 0.87σ) the sd would be ≈ 0.10 mm.
     pub dynamic_noise_sd_m: f64,
-    /// Speed at which `dynamic_noise_sd_m` applies (m/s). Default 0.2: SPEC.md §6, 20 cm/s.
+    /// Speed at which `dynamic_noise_sd_m` applies (m/s). Default 0.2: docs/references.md §6, 20 cm/s.
     /// The extra term grows linearly with speed, c·v with c = √(σ_d² − σ_s²)/v_ref ≈ 0.31 ms
     /// (like a marker moving during an effective exposure / trigger skew of 0.31 ms); it is
     /// about 2 µm at the hand-held 6 mm/s.
     pub dynamic_reference_speed_m_s: f64,
     /// Long-run fraction of frames in which a marker is occluded (per marker). Default 0.01: a
-    /// model choice (the brief), SPEC.md gives no figure.
+    /// model choice (the brief), docs/references.md gives no figure.
     pub dropout_probability: f64,
     /// Mean length of an occlusion burst (frames, ≥ 1). Default 3: a model choice (the brief;
     /// a hand or instrument crossing the line of sight covers a marker for a few frames).
@@ -69,7 +69,7 @@ pub struct TrackerParams {
     pub rotation_noise_sd_rad: f64,
     /// 3-D RMS (m) over the working volume of the tracker unit's volumetric bias, a smooth field
     /// fixed per unit ([`super::bias`]). Default √(0.12² − 0.045²) mm ≈ 0.111 mm: the Vega's
-    /// volumetric accuracy, 0.12 mm RMS (NDI datasheet, SPEC §7), holds the static noise too,
+    /// volumetric accuracy, 0.12 mm RMS (NDI datasheet, docs/references.md §7), holds the static noise too,
     /// which the model draws separately.
     pub bias_rms_m: f64,
     /// Correlation length (m) of the bias field. Default 0.5 m: no figure; a prior (0.2–1.5 m)
@@ -120,7 +120,7 @@ const BIAS_RMS: Key = Key::number(
     "0.0001112",
     closed(0.0),
     closed(0.002),
-    "Vega 0.12 mm RMS volumetric accuracy less its 0.045 mm noise (SPEC §7); 2 mm is no navigation tracker",
+    "Vega 0.12 mm RMS volumetric accuracy less its 0.045 mm noise (docs/references.md §7); 2 mm is no navigation tracker",
 );
 const BIAS_LENGTH: Key = Key::number(
     "tracker.bias_length_m",
@@ -145,7 +145,7 @@ const RATE: Key = Key::number(
     "20",
     closed(1.0),
     closed(10_000.0),
-    "optical trackers deliver 20–400 Hz (SPEC §3: 20 Hz); the delivery queue holds (latency + 6 jitter) × rate frames",
+    "optical trackers deliver 20–400 Hz (docs/references.md §3: 20 Hz); the delivery queue holds (latency + 6 jitter) × rate frames",
 );
 const LATENCY: Key = Key::number(
     "tracker.latency_s",
@@ -153,7 +153,7 @@ const LATENCY: Key = Key::number(
     "0.0142",
     closed(0.0),
     closed(1.0),
-    "SPEC §6: 14.2 ms; a navigation system a second late is broken; sizes the delivery queue",
+    "docs/references.md §6: 14.2 ms; a navigation system a second late is broken; sizes the delivery queue",
 );
 const JITTER: Key = Key::number(
     "tracker.latency_jitter_s",
@@ -161,7 +161,7 @@ const JITTER: Key = Key::number(
     "0.0018",
     closed(0.0),
     closed(0.1),
-    "SPEC §6: ± 1.8 ms; sizes the delivery queue (6 sd of it), which 1e9 s would make 17 TB",
+    "docs/references.md §6: ± 1.8 ms; sizes the delivery queue (6 sd of it), which 1e9 s would make 17 TB",
 );
 const NOISE: Key = Key::number(
     "tracker.noise_sd_m",
@@ -169,7 +169,7 @@ const NOISE: Key = Key::number(
     "2.598e-5",
     closed(0.0),
     closed(0.001),
-    "SPEC §6: 0.045 mm RMSE; a tracker with 1 mm of static noise cannot guide a 1 mm margin",
+    "docs/references.md §6: 0.045 mm RMSE; a tracker with 1 mm of static noise cannot guide a 1 mm margin",
 );
 const DYNAMIC_NOISE: Key = Key::number(
     "tracker.dynamic_noise_sd_m",
@@ -177,7 +177,7 @@ const DYNAMIC_NOISE: Key = Key::number(
     "6.672e-5",
     closed(0.0),
     closed(0.002),
-    "SPEC §6: 0.09 mm IQR below 20 cm/s; includes the static noise",
+    "docs/references.md §6: 0.09 mm IQR below 20 cm/s; includes the static noise",
 )
 .rule("≥ tracker.noise_sd_m");
 const DYNAMIC_SPEED: Key = Key::number(
@@ -186,7 +186,7 @@ const DYNAMIC_SPEED: Key = Key::number(
     "0.2",
     closed(0.01),
     closed(10.0),
-    "SPEC §6 quotes the dynamic figure up to 20 cm/s; the speed term is divided by it",
+    "docs/references.md §6 quotes the dynamic figure up to 20 cm/s; the speed term is divided by it",
 );
 const DROPOUT: Key = Key::number(
     "tracker.dropout_probability",

@@ -1,4 +1,4 @@
-//! The error sources of a real experiment (issue 11, SPEC.md §7), beside the ideal world the bench
+//! The error sources of a real experiment (issue 11, docs/references.md §7), beside the ideal world the bench
 //! had before: the robot as built ([`unit`]: machining and assembly deviations, homing offsets,
 //! ball-joint play, the tool's compliance), the tracker's volumetric bias
 //! ([`crate::sensors::bias`]), the marker-to-burr (pivot) calibration and the probe registration
@@ -57,7 +57,7 @@ pub struct UnitSection {
     pub burr_tolerance_mm: f64,
     /// Ball-joint clearance (mm) taken up at the burr in the direction of the cutting force.
     /// Default 0.002 mm: the paper's transverse links exist to remove the ball joints' play
-    /// (SPEC §2), so only a residual is left.
+    /// (docs/references.md §2), so only a residual is left.
     pub ball_play_mm: f64,
     /// Stiffness (N/mm) of the tool at the burr, against the cutting force. Default 500 N/mm:
     /// the 2.35 mm handpiece shank as a steel cantilever over its 12 mm exposed length,
@@ -131,7 +131,7 @@ pub struct RegistrationSection {
     /// methods with an optical tracker, read as a 3-D RMS.
     pub pivot_sd_mm: f64,
     /// Per-axis sd (mm) of each of Q₁ and Q₂ as picked with the tracked probe, per trial.
-    /// Default 0.15 mm: a line's end picked on a flat block (SPEC §7: far easier than the 1.69
+    /// Default 0.15 mm: a line's end picked on a flat block (docs/references.md §7: far easier than the 1.69
     /// mm landmark TRE on a skull, Perwög et al. 2018); the probe's own tip calibration is of
     /// the pivot figure's order.
     pub probe_sd_mm: f64,
@@ -260,7 +260,7 @@ const BALL_PLAY: Key = Key::number(
     "0.002",
     closed(0.0),
     closed(0.1),
-    "the transverse links remove the play (SPEC §2); 0.1 mm is an unpreloaded worn joint",
+    "the transverse links remove the play (docs/references.md §2); 0.1 mm is an unpreloaded worn joint",
 );
 const TOOL_STIFFNESS: Key = Key::number(
     "unit.tool_stiffness_n_per_mm",
@@ -311,14 +311,14 @@ pub const PRIORS: &[Prior] = &[
         lo: 5e-5,
         hi: 2.5e-4,
         log: true,
-        source: "SPEC §6: 50–250 µm RMS for a held tool",
+        source: "docs/references.md §6: 50–250 µm RMS for a held tool",
     },
     Prior {
         key: "operator.tremor_trial_log_sd",
         lo: 0.0,
         hi: 0.489,
         log: false,
-        source: "up to the whole of SPEC §6's 50–250 µm as a 90 % range between trials",
+        source: "up to the whole of docs/references.md §6's 50–250 µm as a 90 % range between trials",
     },
     Prior {
         key: "operator.drift_trial_log_sd",
@@ -353,7 +353,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.0,
         hi: 0.01,
         log: false,
-        source: "removed by the transverse links (SPEC §2) up to a miniature unpreloaded joint",
+        source: "removed by the transverse links (docs/references.md §2) up to a miniature unpreloaded joint",
     },
     Prior {
         key: "unit.tool_stiffness_n_per_mm",

@@ -79,7 +79,7 @@ struct Reduced {
 }
 
 /// The largest force (N) a stopped burr's contact is built to hold without creeping: twice the
-/// 20 N the simulated hand was measured to press a held burr with (README, safety pilots).
+/// 20 N the simulated hand was measured to press a held burr with (docs/scenarios.md, safety pilots).
 pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
 
 /// The contact of a burr that does not spin with the bone: a ball collider on the burr and the

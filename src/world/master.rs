@@ -1,7 +1,7 @@
 //! The master arm M in a rapier world: the URDF tree as one multibody (reduced coordinates, so
 //! the tree joints hold exactly), its double parallelogram closed by impulse joints (so
 //! θ₄ = −θ₂ − θ₃ holds mechanically, not by a software coupling: j4 is a free multibody DOF),
-//! the active joints driven by position motors, and the motors' gravity compensation (SPEC §5:
+//! the active joints driven by position motors, and the motors' gravity compensation (docs/references.md §5:
 //! "all motors give gravity compensation") computed from the model's masses.
 //!
 //! Accuracy (`tests/master_world.rs`: random configurations in Table 1's ranges, gravity on,

@@ -1,14 +1,30 @@
-//! World assembly: URDF models loaded into a rapier world with `rapier3d-urdf`, their closed
-//! loops closed with impulse joints from the bench's URDF extension (see `models/README.md`).
+//! The worlds of both robots, from their URDFs, and what integrates each mechanism.
 //!
-//! H is built with impulse joints everywhere ([`TreeJoints::Impulse`]): RAPIER_NOTES.md measured
+//! **What a default run steps.** Both mechanisms are integrated in their own coordinates by
+//! default (`physics.solver = "reduced"`, `master.solver = "reduced"`): H as
+//! [`reduced::ReducedChain`] (the base's translation and three sliders, Kane's equations, every
+//! joint exact) and M as [`reduced_arm::ReducedArm`] (six active joints, the couplings exact).
+//! rapier still builds the URDF's bodies with `rapier3d-urdf`, but its world is never stepped:
+//! the bodies only carry the reduced solvers' poses for an observer that reads them (the
+//! recorder). parry is not queried in a default run: the bone is a voxel grid read directly
+//! (`crate::bone`), the safety boundary a plane, and a stopped burr's contact with the bone is
+//! a penalty contact on the voxel centres of a parry `Voxels` patch.
+//!
+//! **The rapier backend** (`solver = "rapier"`, first-class: every capability works on it, and
+//! the tests compare it with the reduced solvers): H's URDF is loaded into a rapier world, its
+//! closed loops closed with impulse joints from the bench's URDF extension (see
+//! `models/README.md`), and stepped by rapier's PGS solver; a stopped burr's contact with the
+//! bone is rapier's own, a ball collider against the patch's parry voxels. M's tree is a rapier
+//! multibody with its parallelogram closed by impulse joints.
+//!
+//! H is built with impulse joints everywhere ([`TreeJoints::Impulse`]): docs/references.md §9 measured
 //! that this closes its parallelogram loops best per unit of cost, and multibody ball joints drift
 //! in f32. M, all revolute, loads its tree as a multibody ([`TreeJoints::Multibody`]): under the
 //! arm's own weight an impulse-joint chain stretches (by about 0.06 mm at the wrist with 4
 //! substeps, and without bound near the dead points of its second parallelogram), a multibody
 //! tree cannot.
-//! The robots get no colliders: nothing in the bench touches them, and the burr is a sensor
-//! whose cutting force is modelled ([`crate::bone`]), so the world has no contact pairs at all.
+//! The robots get no colliders besides the stopped burr's ball: nothing else in the bench touches
+//! them, and a spinning burr's cutting force is modelled ([`crate::bone`]) in either backend.
 
 pub mod handheld;
 pub mod master;
@@ -34,7 +50,7 @@ pub struct SolverSettings {
     /// `num_internal_pgs_iterations`.
     pub pgs_iterations: usize,
     /// `length_unit` (m): the scale of the scene, which sets the allowed linear error and
-    /// prediction distances (RAPIER_NOTES: the defaults are far too large for mm geometry).
+    /// prediction distances (docs/references.md §9: the defaults are far too large for mm geometry).
     pub length_unit_m: f64,
     /// How the handheld robot's mechanism is integrated.
     pub backend: Backend,

@@ -3,7 +3,7 @@
 //!
 //! A controller sees measurements only — tracker samples of the robot base and of the bone
 //! marker, and the slider encoders — never the simulated world's true state, so the same code
-//! could run on the device (host PC + Beckhoff CX5130 in the paper, SPEC.md §3).
+//! could run on the device (host PC + Beckhoff CX5130 in the paper, docs/references.md §3).
 //!
 //! Frames: `world` is the tracker's frame; `base` the robot's paper frame O-xyz (see
 //! [`crate::handheld`]); `bone` the bone marker's frame, in which the planned path Q₁Q₂ was
@@ -286,7 +286,7 @@ impl Clone for Box<dyn Controller + Send> {
 /// Limits applied to every command.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CommandLimits {
-    /// Radius of the compensation workspace around the home point (SPEC §1: a sphere of
+    /// Radius of the compensation workspace around the home point (docs/references.md §1: a sphere of
     /// radius 10 mm).
     pub workspace_radius_m: f64,
     /// Maximum slider command rate (m/s).
@@ -392,7 +392,7 @@ pub fn limit_command(
     })
 }
 
-/// Unassisted operation: the robot is locked at home and shows nothing (SPEC §4).
+/// Unassisted operation: the robot is locked at home and shows nothing (docs/references.md §4).
 #[derive(Clone, Debug)]
 pub struct Locked {
     q: Vector3<f64>,
@@ -473,7 +473,7 @@ pub struct VirtualFixture {
 /// the hand's tremor along the path passes to the burr; with a 1 kHz estimate of the base the
 /// law can hold the burr at a low-passed along-path position instead (the voluntary advance
 /// passes, the 6–12 Hz band does not), as the tremor-cancelling handheld tools do (Micron:
-/// SPEC §6). Two cascaded first-order low-passes at `cutoff_hz` (exact discretisation), on
+/// docs/references.md §6). Two cascaded first-order low-passes at `cutoff_hz` (exact discretisation), on
 /// the along-path coordinate of P_N in the bone frame (m from Q₁).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct AlongPath {
@@ -781,7 +781,7 @@ impl Controller for VirtualFixture {
 
 /// The embedded position loop of one slider drive: a PD on the encoder position giving a
 /// velocity command to the drive's inner velocity/current loop (modelled by the world), saturated
-/// at the drive's speed limit. Runs at the servo rate (1 kHz, SPEC §3).
+/// at the drive's speed limit. Runs at the servo rate (1 kHz, docs/references.md §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SliderServo {
     /// Proportional gain (1/s): velocity command per metre of position error.

@@ -1,5 +1,5 @@
 //! The master arm's mass model, as its embedded controller evaluates it for the motors' gravity
-//! compensation (SPEC §5: "all motors give gravity compensation"): the URDF tree (joint origins
+//! compensation (docs/references.md §5: "all motors give gravity compensation"): the URDF tree (joint origins
 //! and axes, link masses and centres of mass), the passive joints following their couplings,
 //! and the torques ∂V/∂θ of the potential energy V at the joint angles the encoders read.
 //!

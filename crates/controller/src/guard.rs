@@ -251,7 +251,7 @@ fn vouched(c: &[f64; 3], tolerance: f64) -> Option<f64> {
 /// IMU view 1.4 mm high, the tracker's 2.5 mm, a hand reversing at 17 mm/s between frames;
 /// the lowest less the whole disagreement was within 0.3 mm of the truth). The spindle stop
 /// keeps the plain vouched clearance; always lifting to the tracker view's lower bound cost
-/// `imu_fusion` 0.3 mm of combined error (README, "Beyond the paper's controller", fixes 8
+/// `imu_fusion` 0.3 mm of combined error (docs/scenarios.md, "Beyond the paper's controller", fixes 8
 /// and 9).
 fn vouched_low(c: &[f64; 3], tolerance: f64) -> Option<f64> {
     let v = vouched(c, 0.0)?;

@@ -1,5 +1,5 @@
 //! Kinematics of the handheld laminae-grinding robot H: a 3-P[2-SS] translational parallel
-//! mechanism (SPEC.md §2).
+//! mechanism (docs/references.md §2).
 //!
 //! Frame O-xyz: origin at the centre of the circle through the three slider positions at q = 0,
 //! x along O→O₁, z along the slider motion, from the platform towards the tool centre. Limb i
@@ -32,7 +32,7 @@ pub struct HandheldGeometry {
     /// Tool offset e: distance from the moving-platform plane to the burr centre along +z.
     pub e_m: f64,
     /// Distance between the two parallel links of a 2-SS parallelogram (ball-centre spacing
-    /// along n_a). Not given by the paper; 12 mm as in `RAPIER_NOTES.md`.
+    /// along n_a). Not given by the paper; 12 mm as in docs/references.md §9.
     pub link_spacing_m: f64,
     /// Slider stroke q_max (eq. 18: 0 ≤ q_i ≤ q_max = 25 mm).
     pub stroke_m: f64,
@@ -40,9 +40,9 @@ pub struct HandheldGeometry {
 
 /// Stroke of the sliders, eq. 18.
 pub const PAPER_STROKE_M: f64 = 0.025;
-/// Parallelogram width: not in the paper; the value used by the rapier probe of RAPIER_NOTES.md.
+/// Parallelogram width: not in the paper; the value used by the rapier probe of docs/references.md §9.
 pub const DEFAULT_LINK_SPACING_M: f64 = 0.012;
-/// Centre of the paper's positioning-accuracy target sphere (SPEC.md §4), base frame, metres.
+/// Centre of the paper's positioning-accuracy target sphere (docs/references.md §4), base frame, metres.
 pub const PAPER_TARGET_CENTRE_M: [f64; 3] = [0.0, 0.0, 0.178_192];
 
 impl HandheldGeometry {
@@ -75,7 +75,7 @@ impl HandheldGeometry {
     /// The paper does not give e. This choice puts the burr centre at the paper's target-sphere
     /// centre z = 178.192 mm when x = y = 0 and every slider is at q_max / 2:
     /// e = 178.192 mm − q_max/2 − sqrt(L² − (R−r)²). For r = 20, R = 38, L = 53: e = 115.84 mm
-    /// (RAPIER_NOTES.md used 120 mm). e only shifts the workspace along z.
+    /// (docs/references.md §9 used 120 mm). e only shifts the workspace along z.
     pub fn mid_stroke_tool_offset(&self) -> f64 {
         PAPER_TARGET_CENTRE_M[2] - 0.5 * self.stroke_m - self.home_link_height()
     }
@@ -308,7 +308,7 @@ pub fn jacobian(g: &HandheldGeometry, p: &Vector3<f64>) -> Result<Matrix3<f64>, 
 }
 
 /// How the ball-joint rotation γ_i of eq. 18 is read. The paper does not define it; each reading
-/// is a documented model choice (SPEC.md §2).
+/// is a documented model choice (docs/references.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum GammaReading {
     /// Angle between the link and its home direction (x = y = 0): a ball joint whose socket axis
@@ -730,7 +730,7 @@ mod tests {
 
     #[test]
     fn occupied_volume_matches_paper_figures() {
-        // Eq. 21 is a formula, so the paper's figures must come out (SPEC.md §2).
+        // Eq. 21 is a formula, so the paper's figures must come out (docs/references.md §2).
         let v0 = occupied_volume(&HandheldGeometry::paper_initial()) * 1e9;
         let v1 = occupied_volume(&HandheldGeometry::paper_optimum()) * 1e9;
         assert!((v0 / 1.50e5 - 1.0).abs() < 0.005, "{v0}");

@@ -1,4 +1,4 @@
-//! Kinematics of the master manipulator M (SPEC §5): an 8-joint serial force-feedback arm with
+//! Kinematics of the master manipulator M (docs/references.md §5): an 8-joint serial force-feedback arm with
 //! mechanical position/orientation decoupling.
 //!
 //! * Position part: active joints J1, J2, J3 and a passive J4 made by a double parallelogram,
@@ -27,9 +27,10 @@
 //! * d5 only adds the constant −d5 to p_z: neither the Jacobian at P nor any index built from it
 //!   depends on d5 (see [`DEFAULT_D5_M`]).
 //!
-//! **About the paper's eq. 16.** SPEC asks to check the paper's printed Jacobian (eq. 13–16)
-//! against finite differences. The printed entries of eq. 16 are not available to the bench
-//! (SPEC does not reproduce them), so they cannot be compared. What the tests check instead is
+//! **About the paper's eq. 16.** The printed Jacobian (eq. 13–16) is to be checked against
+//! finite differences (docs/references.md §5). The printed entries of eq. 16 are not available
+//! to the bench (the references do not reproduce them), so they cannot be compared. What the
+//! tests check instead is
 //! the Jacobian derived here from eq. 3 and from the D-H chain: [`jacobian_position`] and
 //! [`jacobian`] against central finite differences of [`fk`] (position, and for the angular part
 //! ω = log(R(q+h)·R(q−h)ᵀ)/2h), and against each other.
@@ -37,7 +38,7 @@
 use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI};
 
-/// Offset d5 (metres) used when the paper gives none (SPEC §5: "d5 is not given").
+/// Offset d5 (metres) used when the paper gives none (docs/references.md §5: "d5 is not given").
 ///
 /// The value 0 is a documented choice, not a paper figure. It is immaterial for everything
 /// the bench computes from the Jacobian: d5 enters the forward kinematics only as the constant

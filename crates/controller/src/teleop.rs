@@ -31,7 +31,7 @@ use std::fmt;
 /// documents where its default comes from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TeleopParams {
-    /// Controller rate (Hz). Default 1000: the 1 kHz embedded loop of the bench (SPEC §3), also
+    /// Controller rate (Hz). Default 1000: the 1 kHz embedded loop of the bench (docs/references.md §3), also
     /// the usual rate of impedance-type haptic rendering.
     pub rate_hz: f64,
     /// Motion scaling s: a master displacement d gives a slave displacement d / s. Default 3.0
@@ -44,7 +44,7 @@ pub struct TeleopParams {
     /// the master point before it is mapped to the slave. `None` turns it off.
     ///
     /// The trade-off: physiological tremor lies in 6–12 Hz, voluntary motion below about 1 Hz
-    /// (the bench's operator corrects with a crossover of 3 rad/s, README). The filter's gain is
+    /// (the bench's operator corrects with a crossover of 3 rad/s, docs/scenarios.md). The filter's gain is
     /// 1/√(1 + (f/fc)⁴) and its group delay at low frequency √2/(2π·fc). Default `None` (off:
     /// the filter is an option, and the shipped scenarios leave it off so that they isolate the
     /// haptic fixture). A good setting is 3 Hz: gain 0.24 at 6 Hz, 0.14 at 8 Hz, 0.06 at 12 Hz
@@ -59,16 +59,16 @@ pub struct TeleopParams {
     /// −K·e_m, with e_m the deviation from the path mapped into master space (s times the slave
     /// deviation). Default 1000 N/m, a choice (the master's motors and friction are not given by
     /// the paper): at 1:3 a 1 mm slave deviation is felt as 3 N, twice the bench hand's own
-    /// stiffness (500 N/m, README), so the fixture guides the hand noticeably without locking it.
+    /// stiffness (500 N/m, docs/scenarios.md), so the fixture guides the hand noticeably without locking it.
     pub fixture_stiffness_n_m: f64,
     /// Virtual-fixture damping (N·s/m) on the component of the master velocity perpendicular to
     /// the mapped path (motion along the path is not resisted). Default 5 N·s/m, chosen with the
     /// stiffness against Colgate and Schenkel's passivity condition for a sampled virtual wall,
     /// b > K·T/2 + B, where b is the physical damping at the handle: with K = 1000 N/m and
-    /// T = 1 ms, K·T/2 + B = 5.5 N·s/m, just below the bench hand's 6 N·s/m (README; the arm's
+    /// T = 1 ms, K·T/2 + B = 5.5 N·s/m, just below the bench hand's 6 N·s/m (docs/teleoperation.md; the arm's
     /// own friction adds margin). With the hand's 0.5 kg and 500 N/m the lateral mode then has a
     /// damping ratio (5 + 6)/(2·√(1500·0.5)) ≈ 0.2; more damping would need more physical
-    /// damping to stay provably passive. Measured in the bench (README, `sweeps/fixture_gains.toml`,
+    /// damping to stay provably passive. Measured in the bench (docs/teleoperation.md, `sweeps/fixture_gains.toml`,
     /// seeds 1–5): stable on every seed up to K = 2000 N/m with B ≤ 5; from K = 2000 N/m,
     /// B = 10 on some seeds limit-cycle against the torque limits: the loop's lags (the sample,
     /// the velocity filter, the capstans), more than the condition above, set the margin.

@@ -336,7 +336,7 @@ fn tremor_velocity_is_the_derivative_of_its_position() {
 
 #[test]
 fn unassisted_kinematic_loop_matches_the_paper() {
-    // SPEC.md §4: unassisted depth 0.77 ± 0.29 mm, horizontal 1.08 ± 0.41 mm, combined 1.380 mm
+    // docs/references.md §4: unassisted depth 0.77 ± 0.29 mm, horizontal 1.08 ± 0.41 mm, combined 1.380 mm
     // (mean distance to the path over a run, 5 repetitions). The burr rigidly follows the
     // target here (no handle dynamics).
     let params = OperatorParams::default();
