@@ -383,3 +383,33 @@ fn a_run_reads_the_compiled_model_not_the_scenario() {
         }
     }
 }
+
+#[test]
+fn the_run_and_the_recorder_read_the_mechanisms_through_their_seam() {
+    // The guard and the observers read poses through `world::Mechanism`, never a solver's
+    // bodies: no rapier type or body set in the run's or the recorder's code.
+    let mods = modules_of(&crate_roots()[0]);
+    let readers: Vec<(&String, &String)> = mods
+        .iter()
+        .filter(|(m, _)| {
+            ["run", "record"]
+                .iter()
+                .any(|p| *m == p || m.starts_with(&format!("{p}::")))
+        })
+        .collect();
+    assert!(readers.len() >= 8, "the run's and the recorder's modules");
+    for (m, code) in readers {
+        for banned in [
+            "rapier3d",
+            "RigidBody",
+            ".bodies",
+            "physics.0",
+            "physics.bodies",
+        ] {
+            assert!(
+                !code.contains(banned),
+                "{m} reads a solver's bodies: `{banned}`"
+            );
+        }
+    }
+}

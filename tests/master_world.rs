@@ -146,8 +146,8 @@ fn move_and_measure(
     let fk_measured = base * mk::fk(geom, &q);
     let fk_commanded = base * mk::fk(geom, to);
     let link7 = w
-        .robot
-        .link_pose(&w.physics.bodies, "link7")
+        .robot()
+        .link_pose(&w.rapier().bodies, "link7")
         .expect("link7 exists");
     Measured {
         fk_measured_m: (wrist - fk_measured.translation.vector).norm(),
@@ -175,13 +175,17 @@ fn master_rapier_chain_matches_closed_form_fk_and_keeps_the_coupling() {
     let mut w = MasterWorld::new(&path, &base, &solver).expect("the master URDF loads");
     assert!(w.gravity_compensation);
     // j4 is passive: no motor, no limit; only the parallelogram closures set it.
-    let j4 = w.robot.multibody_joint("j4").expect("j4 is a tree joint");
-    let (mb, link) = w.physics.multibody_joints.get(j4).expect("j4 inserted");
+    let j4 = w.robot().multibody_joint("j4").expect("j4 is a tree joint");
+    let (mb, link) = w.rapier().multibody_joints.get(j4).expect("j4 inserted");
     let j4_data = &mb.link(link).expect("j4's link").joint.data;
     assert!(j4_data.motor_axes.is_empty() && j4_data.limit_axes.is_empty());
-    assert_eq!(w.robot.closures.len(), 2, "both parallelograms are closed");
+    assert_eq!(
+        w.robot().closures.len(),
+        2,
+        "both parallelograms are closed"
+    );
     assert!(
-        w.physics.gravity.z < -9.0,
+        w.rapier().gravity.z < -9.0,
         "gravity is on, along −z of the world"
     );
 

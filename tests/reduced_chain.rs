@@ -136,10 +136,11 @@ fn diag_substeps() {
     }
 }
 
-/// The rapier bodies follow the chain only for an observer that reads them: the metrics are
-/// the same either way, and an observer sees the links move.
+/// An observer reads the links' poses through the mechanism's seam (the chain's own poses; the
+/// reduced backend holds no rapier bodies): reading them changes no metric, the base link is
+/// where the chain has the base, and the links move.
 #[test]
-fn the_bodies_follow_the_chain_only_when_read_and_change_nothing() {
+fn an_observer_reads_the_chain_s_links_and_changes_nothing() {
     use surgbench::run::{self, Frame, Model, RunOptions};
     let mut s = common::load("paper_assisted.toml");
     s.scenario.duration_s = 1.0;
@@ -149,11 +150,15 @@ fn the_bodies_follow_the_chain_only_when_read_and_change_nothing() {
     let (mut moved, mut offset_change): (f64, f64) = (0.0, 0.0);
     let mut start = None;
     let seen = run::run_observed(&m, 3, &RunOptions::default(), &mut |f: &Frame<'_>| {
-        // The base's body (f32 in rapier) where the chain has the base, and the platform's
-        // moving on it with the sliders.
+        // The base link where the chain has the base, and the platform moving on it with the
+        // sliders.
         let w = f.world;
-        let base = w.robot.link_pose(&w.physics.bodies, "base").unwrap();
-        let platform = w.robot.link_pose(&w.physics.bodies, "platform").unwrap();
+        assert!(
+            w.rapier().is_none(),
+            "the reduced backend has no rapier world"
+        );
+        let base = w.link_pose("base").unwrap();
+        let platform = w.link_pose("platform").unwrap();
         let on_base = (base.inverse() * platform).translation.vector;
         let p0 = *start.get_or_insert(on_base);
         moved = moved.max((on_base - p0).norm());
@@ -170,7 +175,7 @@ fn the_bodies_follow_the_chain_only_when_read_and_change_nothing() {
         "the platform's body moved {moved} m on the base's"
     );
     assert!(
-        offset_change < 1e-6,
-        "the base's body left the chain by {offset_change} m"
+        offset_change < 1e-12,
+        "the base link left the chain by {offset_change} m"
     );
 }

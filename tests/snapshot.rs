@@ -21,7 +21,7 @@ fn snapshots_resume_to_the_same_bytes(model: &Model, seed: u64) {
     let whole = json(&run::run_once(model, seed).expect("the run completes"));
     let total = model.rates.total_steps();
     for k in [1, total / 3 + 7, total - 3] {
-        let mut state = RunState::start(model, seed, false).expect("the state starts");
+        let mut state = RunState::start(model, seed).expect("the state starts");
         state
             .run_to(model, k, &opts, &mut Unobserved)
             .expect("steps");

@@ -836,7 +836,7 @@ impl Recorder {
             let w = f.world;
             let n = self.links.len();
             for (name, poses) in self.links.iter().zip(&mut self.poses[..n]) {
-                if let Some(pose) = w.robot.link_pose(&w.physics.bodies, name) {
+                if let Some(pose) = w.link_pose(name) {
                     poses.push(rec, k, t, &pose)?;
                 }
             }
@@ -1058,7 +1058,7 @@ fn log_master_frame(
     let err = |e: rerun::RecordingStreamError| e.to_string();
     let w = m.world;
     for (name, poses) in mr.links.iter().zip(&mut mr.poses) {
-        if let Some(pose) = w.robot.link_pose(&w.physics.bodies, name) {
+        if let Some(pose) = crate::world::Mechanism::link_pose(w, name) {
             poses.push(rec, k, t, &pose)?;
         }
     }

@@ -194,7 +194,7 @@ pub struct Tick {
 /// The master's part of a [`Frame`].
 #[derive(Clone, Copy)]
 pub struct MasterFrame<'a> {
-    /// The master's world (link poses: `world.robot.link_pose(&world.physics.bodies, name)`).
+    /// The master's world (link poses: `world.link_pose(name)`).
     pub world: &'a MasterWorld,
     /// Wrist point P (master world = master base frame, m).
     pub handle: Point3<f64>,
@@ -264,7 +264,7 @@ pub struct Frame<'a> {
     /// Physics step (s).
     pub dt: f64,
     /// The rapier world after this step (link poses for a recorder:
-    /// `world.robot.link_pose(&world.physics.bodies, name)`). In a teleoperated run: the slave.
+    /// `world.link_pose(name)`). In a teleoperated run: the slave.
     pub world: &'a HandheldWorld,
     /// The master arm (teleoperated runs only; its frame is the master's own world).
     pub master: Option<MasterFrame<'a>>,
@@ -314,12 +314,6 @@ pub trait Observer {
     fn finish(&mut self, result: Result<RunResult, UserError>) -> Result<RunResult, UserError> {
         result
     }
-    /// Whether it reads the robot's rapier bodies (`frame.world.physics.bodies`, the link
-    /// poses). With `physics.solver = "reduced"` the chain moves the links and the bodies are
-    /// only kept in step with it for an observer that reads them. The default: it does.
-    fn reads_bodies(&self) -> bool {
-        true
-    }
 }
 
 /// An observer that sees nothing (a run for its metrics only).
@@ -327,9 +321,6 @@ pub struct Unobserved;
 
 impl Observer for Unobserved {
     fn observe(&mut self, _: &Frame<'_>) {}
-    fn reads_bodies(&self) -> bool {
-        false
-    }
 }
 
 impl<F: FnMut(&Frame<'_>)> Observer for F {

@@ -17,10 +17,10 @@ use crate::safety::faults::{kind, Faults};
 use crate::scenario::{param_error, ControllerKind};
 use crate::sensors::imu::Imu;
 use crate::sensors::Tracker;
+use crate::world::Mechanism;
 use controller::fixture::{PlannedPath, ToolModel};
 use controller::master as mk;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rapier3d::prelude::RigidBodyHandle;
 use std::sync::atomic::Ordering;
 
 /// A body further than this from where it started (m) has left the bench: the whole scene
@@ -34,90 +34,52 @@ pub const MAX_LOOP_ERROR_M: f64 = 1e-3;
 /// Physics steps between two progress reports.
 const PROGRESS_EVERY: usize = 250;
 
-/// Watches every body of the worlds after each step: a non-finite pose, a body far from its
-/// start or open loops stop the run as diverged.
+/// Watches the mechanisms after each step, through their seam ([`Mechanism`]): a solver that
+/// failed, a non-finite velocity, a body far from its start or open loops stop the run as
+/// diverged.
 #[derive(Clone)]
 struct Guard {
-    /// Name (the first link of the body, by name), body and start position, per world.
-    bodies: [Vec<(String, RigidBodyHandle, Vector3<f64>)>; 2],
-    /// The robot base's start position (its rapier bodies may not follow a reduced chain).
-    base_start: Vector3<f64>,
+    /// Each watched body's start position, per mechanism (the robot, the master).
+    starts: [Vec<Vector3<f64>>; 2],
 }
 
 impl Guard {
-    fn of(
-        robot: &crate::world::LoadedRobot,
-        bodies: &rapier3d::prelude::RigidBodySet,
-    ) -> Vec<(String, RigidBodyHandle, Vector3<f64>)> {
-        let mut v: Vec<(String, RigidBodyHandle)> =
-            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        let mut seen = std::collections::HashSet::new();
-        v.into_iter()
-            .filter(|(_, b)| seen.insert(*b))
-            .map(|(n, b)| {
-                let p = crate::convert::vec_to_na(bodies[b].translation());
-                (n, b, p)
-            })
-            .collect()
-    }
-
     fn new(plant: &Plant) -> Guard {
-        let r = &plant.robot;
-        let master = plant
-            .master
-            .as_ref()
-            .map(|m| Guard::of(&m.world.robot, &m.world.physics.bodies))
-            .unwrap_or_default();
+        let starts = |m: &dyn Mechanism| m.watched().into_iter().map(|w| w.position).collect();
         Guard {
-            bodies: [Guard::of(&r.robot, &r.physics.bodies), master],
-            base_start: r.base_pose().translation.vector,
+            starts: [
+                starts(plant.robot.mechanism()),
+                plant
+                    .master
+                    .as_ref()
+                    .map(|m| starts(&m.world))
+                    .unwrap_or_default(),
+            ],
         }
     }
 
     /// What is wrong with the worlds after a step, if anything.
     fn check(&self, plant: &Plant, loop_error: f64) -> Option<String> {
-        if let Some(why) = plant.robot.failure() {
-            return Some(why.to_string());
-        }
-        if let Some(why) = plant.master.as_ref().and_then(|m| m.world.failure()) {
-            return Some(why.to_string());
-        }
-        // A reduced chain whose bodies are not kept in step: it is finite or has failed, and
-        // the rest of it is within the mechanism's reach of its base.
-        let in_step = plant.robot.bodies_in_step();
-        if !in_step {
-            let base = plant.robot.base_pose().translation.vector;
-            let far = (base - self.base_start).norm();
-            let within = far <= MAX_EXCURSION_M; // false for NaN too
-            if !within {
-                return Some(format!(
-                    "body 'base' is at ({:.4e}, {:.4e}, {:.4e}) m, {far:.3e} m from its start \
-                     (bound {MAX_EXCURSION_M} m)",
-                    base.x, base.y, base.z
-                ));
+        let robot: &dyn Mechanism = plant.robot.mechanism();
+        let master = plant.master.as_ref().map(|m| &m.world as &dyn Mechanism);
+        for m in std::iter::once(robot).chain(master) {
+            if let Some(why) = m.failure() {
+                return Some(why.to_string());
             }
         }
-        let worlds = [
-            ("", in_step.then_some(&plant.robot.physics.bodies)),
-            (
-                "master ",
-                plant.master.as_ref().map(|m| &m.world.physics.bodies),
-            ),
-        ];
-        for ((prefix, bodies), list) in worlds.iter().zip(&self.bodies) {
-            let Some(bodies) = bodies else { continue };
-            for (name, b, start) in list {
-                let body = &bodies[*b];
-                let (v, w) = (body.linvel(), body.angvel());
-                if !(v.is_finite() && w.is_finite()) {
+        let mechanisms = [("", Some(robot)), ("master ", master)];
+        for ((prefix, m), starts) in mechanisms.iter().zip(&self.starts) {
+            let Some(m) = m else { continue };
+            for (w, start) in m.watched().iter().zip(starts) {
+                let (name, v, a) = (&w.name, &w.linvel, &w.angvel);
+                if !(v.iter().all(|x| x.is_finite()) && a.iter().all(|x| x.is_finite())) {
                     return Some(format!(
                         "{prefix}body '{name}' has a non-finite velocity: linear ({}, {}, {}) m/s, \
                          angular ({}, {}, {}) rad/s",
-                        v.x, v.y, v.z, w.x, w.y, w.z
+                        v.x, v.y, v.z, a.x, a.y, a.z
                     ));
                 }
-                let p = crate::convert::vec_to_na(body.translation());
+                let p = &w.position;
                 let far = (p - start).norm();
                 let within = far <= MAX_EXCURSION_M; // false for NaN too
                 if !p.iter().all(|x| x.is_finite()) || !within {
@@ -158,7 +120,7 @@ fn run(
     opts: &RunOptions<'_>,
     observer: &mut dyn Observer,
 ) -> Result<RunResult, UserError> {
-    let mut state = RunState::start(model, seed, observer.reads_bodies())?;
+    let mut state = RunState::start(model, seed)?;
     while !state.is_done(model) {
         state.step(model, opts, observer)?;
     }
@@ -228,10 +190,8 @@ pub struct RunState {
 }
 
 impl RunState {
-    /// The state of repetition `seed` of `model` before its first step. `keep_bodies`: the
-    /// robot's rapier bodies follow a reduced chain at every step (for an observer that reads
-    /// them).
-    pub fn start(model: &Model, seed: u64, keep_bodies: bool) -> Result<RunState, UserError> {
+    /// The state of repetition `seed` of `model` before its first step.
+    pub fn start(model: &Model, seed: u64) -> Result<RunState, UserError> {
         let wall = std::time::Instant::now();
         let p = &model.parts;
         let file = model.file();
@@ -326,7 +286,6 @@ impl RunState {
                 control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
             }
         }
-        plant.robot.keep_bodies_in_step(keep_bodies);
         let guard = Guard::new(&plant);
         let p_home_base = plant.robot.burr_in_base();
         let mut metrics = Metrics::new(

@@ -1,15 +1,21 @@
-//! The handheld robot H in a rapier world: the URDF mechanism with its parallelogram loops
-//! closed, the base held by the operator's hand, three slider drives, the 3-RRR+C support, and
-//! a kinematic body carrying the bone block's pose.
+//! The handheld robot H: the URDF mechanism with its parallelogram loops closed, the base held by
+//! the operator's hand, three slider drives, the 3-RRR+C support, and the bone block's pose.
+//! [`HandheldWorld`] is what the plant holds; the mechanism inside it is integrated by one of
+//! two backends behind [`HandheldMechanism`]: rapier's joints ([`RapierHandheld`]) or the chain
+//! in its own coordinates ([`ReducedHandheld`], the default).
 
 use super::reduced::ReducedChain;
-use super::{load_parsed, new_world, Backend, LoadedRobot, SolverSettings, TreeJoints, Urdf};
+use super::{
+    load_parsed, new_world, Backend, LoadedRobot, Mechanism, SolverSettings, TreeJoints, Urdf,
+    Watched,
+};
 use crate::convert::{point_to_glam, pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::output::UserError;
 use controller::handheld::{self as hk, HandheldGeometry};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::parry::shape::Voxels;
 use rapier3d::prelude::*;
+use std::collections::HashMap;
 use std::path::Path;
 
 pub use crate::actuators::slider::DriveParams;
@@ -25,59 +31,6 @@ pub fn tool_down() -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
 }
 
-/// The handheld robot's world.
-#[derive(Clone)]
-pub struct HandheldWorld {
-    /// The rapier world.
-    pub physics: super::Physics,
-    /// The robot as loaded.
-    pub robot: LoadedRobot,
-    /// The kinematic parameters the URDF was generated from.
-    pub geometry: HandheldGeometry,
-    base: RigidBodyHandle,
-    sliders: [RigidBodyHandle; 3],
-    slider_joints: [ImpulseJointHandle; 3],
-    /// The 3-RRR+C support's joint.
-    support: ImpulseJointHandle,
-    /// The body carrying the burr (the platform, once the fixed joints are merged) and the
-    /// burr centre in that body's frame.
-    burr: (RigidBodyHandle, Point3<f64>),
-    bone: RigidBodyHandle,
-    /// Slider frame origins in the base frame at q = 0 (from the URDF tree).
-    slider_home: [Point3<f64>; 3],
-    /// The slider drives (their limits and realised velocities).
-    drives: SliderDrives,
-    total_mass: f64,
-    /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
-    deflection: Vector3<f64>,
-    /// The bone's surface under a burr that does not spin, once one has touched it.
-    surface: Option<BoneSurface>,
-    /// The mechanism in reduced coordinates ([`Backend::Reduced`]): it, not rapier, moves the
-    /// robot's bodies, which then only carry its poses (for the recording and the guard).
-    reduced: Option<Reduced>,
-}
-
-/// The reduced chain with what it needs to keep the rapier bodies in step.
-#[derive(Clone)]
-struct Reduced {
-    chain: ReducedChain,
-    /// The body of each of [`ReducedChain::link_states`]'s links, in its order.
-    bodies: Vec<RigidBodyHandle>,
-    /// The bone's pose (f64: it never goes through rapier's f32) and the next one.
-    bone: Isometry3<f64>,
-    bone_next: Option<Isometry3<f64>>,
-    /// Why the chain could not take the last step, if it could not.
-    failure: Option<String>,
-    /// The filled voxels' centres (bone frame) of the patch a stopped burr rests on, and
-    /// whether one has ever touched.
-    patch: Vec<Vector3<f64>>,
-    patch_half: f64,
-    touched: bool,
-    /// Whether the rapier bodies are moved to the chain's poses at every step (for an
-    /// observer that reads them, e.g. the recorder).
-    sync: bool,
-}
-
 /// The largest force (N) a stopped burr's contact is built to hold without creeping: twice the
 /// 20 N the simulated hand was measured to press a held burr with (docs/scenarios.md, safety pilots).
 pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
@@ -90,6 +43,127 @@ pub const CONTACT_DESIGN_FORCE_N: f64 = 40.0;
 struct BoneSurface {
     ball: ColliderHandle,
     patch: ColliderHandle,
+}
+
+/// The handheld robot's world: what every backend shares (the geometry, the drives' limits,
+/// the hand's mass, the burr's deflection) around the mechanism that integrates it, chosen once
+/// when the world is built ([`SolverSettings::backend`]): rapier's joints
+/// ([`RapierHandheld`]) or the chain in its own coordinates ([`ReducedHandheld`]). The plant,
+/// the guard and the observers talk to the mechanism through [`HandheldMechanism`] and
+/// [`Mechanism`] only.
+#[derive(Clone)]
+pub struct HandheldWorld {
+    /// The kinematic parameters the URDF was generated from.
+    pub geometry: HandheldGeometry,
+    /// The base link's mass in the URDF (kg), to which the hand's is added.
+    base_link_mass: f64,
+    /// The slider drives (their limits and realised velocities).
+    drives: SliderDrives,
+    total_mass: f64,
+    /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
+    deflection: Vector3<f64>,
+    mech: Box<dyn HandheldMechanism>,
+}
+
+/// What the plant asks of H's mechanism, whichever backend integrates it (the forces in, the
+/// poses out, one step).
+pub trait HandheldMechanism: Mechanism + Send {
+    /// A copy with the whole state (a run's snapshot).
+    fn clone_box(&self) -> Box<dyn HandheldMechanism>;
+    /// Linear velocity of the base (m/s).
+    fn base_velocity(&self) -> Vector3<f64>;
+    /// Slider positions q in the base frame (m).
+    fn slider_positions(&self) -> Vector3<f64>;
+    /// Burr centre in the world where the rigid mechanism puts it.
+    fn rigid_burr_centre(&self) -> Point3<f64>;
+    /// Velocity (m/s) of the burr's body at the world point `at` (the deflected burr centre).
+    fn burr_velocity(&self, at: &Point3<f64>) -> Vector3<f64>;
+    /// The joints' worst errors; `loop_error` is this step's [`Mechanism::loop_error`].
+    fn joint_errors(&self, loop_error: f64) -> super::JointErrors;
+    /// The drives' realised velocities `v` (m/s), their inner loops of gain `gain_n_s_m`.
+    fn set_drive_velocities(&mut self, v: &Vector3<f64>, gain_n_s_m: f64);
+    /// Replaces the external force on the base (the hand's force), N.
+    fn set_base_force(&mut self, f: &Vector3<f64>);
+    /// Replaces the external force on the burr (the cutting force), N, applied at the world
+    /// point `at` (the burr centre).
+    fn set_burr_force(&mut self, f: &Vector3<f64>, at: &Point3<f64>);
+    /// The bone's pose now.
+    fn bone_pose(&self) -> Isometry3<f64>;
+    /// The bone's pose at the end of the next step.
+    fn set_bone_pose(&mut self, pose: &Isometry3<f64>);
+    /// See [`HandheldWorld::rest_on_bone`].
+    fn rest_on_bone(
+        &mut self,
+        patch: Option<Voxels>,
+        offset: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        ball_radius_m: f64,
+        k_n_per_m: f64,
+        friction: f64,
+    );
+    /// No bone under the burr.
+    fn leave_bone(&mut self);
+    /// See [`HandheldWorld::bone_surface_force`].
+    fn bone_surface_force(&self) -> Option<Vector3<f64>>;
+    /// The hand's `mass_kg` on the base, whose URDF mass is `base_link_mass_kg`.
+    fn add_hand_mass(&mut self, base_link_mass_kg: f64, mass_kg: f64);
+    /// Fixes the base where it is.
+    fn fix_base(&mut self);
+    /// The rapier world, for the rapier backend's own checks; `None` in reduced coordinates.
+    fn rapier(&self) -> Option<&PhysicsWorld> {
+        None
+    }
+}
+
+impl Clone for Box<dyn HandheldMechanism> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
+
+/// H in rapier: the URDF's bodies with impulse joints (the parallelogram loops closed from the
+/// extension), velocity motors on the sliders, the 3-RRR+C support as a generic joint, and a
+/// kinematic body carrying the bone's pose; rapier's PGS steps it.
+#[derive(Clone)]
+pub struct RapierHandheld {
+    physics: super::Physics,
+    robot: LoadedRobot,
+    base: RigidBodyHandle,
+    sliders: [RigidBodyHandle; 3],
+    slider_joints: [ImpulseJointHandle; 3],
+    /// The 3-RRR+C support's joint.
+    support: ImpulseJointHandle,
+    /// The body carrying the burr (the platform, once the fixed joints are merged) and the
+    /// burr centre in that body's frame.
+    burr: (RigidBodyHandle, Point3<f64>),
+    bone: RigidBodyHandle,
+    /// Slider frame origins in the base frame at q = 0 (from the URDF tree).
+    slider_home: [Point3<f64>; 3],
+    /// The bone's surface under a burr that does not spin, once one has touched it.
+    surface: Option<BoneSurface>,
+    /// The bodies the guard watches: one per body, named by its first link (by name).
+    watch: Vec<(String, RigidBodyHandle)>,
+}
+
+/// H in its own coordinates ([`ReducedChain`]): the base's translation and the three sliders,
+/// the joints exact; a stopped burr's contact is a penalty contact on the patch's voxels. No
+/// rapier world: the links' poses come from the chain.
+#[derive(Clone)]
+pub struct ReducedHandheld {
+    chain: ReducedChain,
+    /// Link name → the chain link that carries it (an index into
+    /// [`ReducedChain::link_states`]) and the link's frame in that link's frame.
+    links: HashMap<String, (usize, Isometry3<f64>)>,
+    /// The bone's pose (f64: it never goes through rapier's f32) and the next one.
+    bone: Isometry3<f64>,
+    bone_next: Option<Isometry3<f64>>,
+    /// Why the chain could not take the last step, if it could not.
+    failure: Option<String>,
+    /// The filled voxels' centres (bone frame) of the patch a stopped burr rests on, and
+    /// whether one has ever touched.
+    patch: Vec<Vector3<f64>>,
+    patch_half: f64,
+    touched: bool,
 }
 
 impl HandheldWorld {
@@ -121,7 +195,6 @@ impl HandheldWorld {
         drive: &DriveParams,
     ) -> Result<Self, UserError> {
         let urdf_path = urdf.path.as_path();
-        let mut physics = new_world(solver);
         let q_home = controller::fixture::home_q(geometry);
         let p_home = hk::fk(geometry, &q_home)
             .map_err(|e| UserError::input(format!("{}: {e}", urdf_path.display())))?;
@@ -130,7 +203,216 @@ impl HandheldWorld {
             Translation3::from(home_burr_world.coords - rot * p_home),
             rot,
         );
-        let robot = load_parsed(&mut physics, urdf, &base_pose, TreeJoints::Impulse)?;
+        // The URDF's bodies in a rapier world: the rapier mechanism itself, and for the chain
+        // in its own coordinates the links' frames in their bodies.
+        let rapier = RapierHandheld::build(urdf, &base_pose, q_home.x, solver, drive)?;
+        let base_link_mass = rapier.robot.link_masses.get("base").copied().unwrap_or(0.0);
+        let total_mass = rapier.robot.total_mass_kg;
+        let mech: Box<dyn HandheldMechanism> = match solver.backend {
+            Backend::Rapier => Box::new(rapier),
+            Backend::Reduced => Box::new(ReducedHandheld::build(
+                urdf, &base_pose, q_home.x, solver, drive, &rapier,
+            )?),
+        };
+        Ok(HandheldWorld {
+            geometry: *geometry,
+            base_link_mass,
+            drives: SliderDrives::new(*drive),
+            total_mass,
+            deflection: Vector3::zeros(),
+            mech,
+        })
+    }
+
+    /// The mechanism, as the guard and the observers read it (poses, failures, loops).
+    pub fn mechanism(&self) -> &dyn HandheldMechanism {
+        self.mech.as_ref()
+    }
+
+    /// Which backend integrates the mechanism.
+    pub fn backend(&self) -> Backend {
+        self.mech.backend()
+    }
+
+    /// The frame of link `name` in the world, if the robot has that link.
+    pub fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.mech.link_pose(name)
+    }
+
+    /// The rapier world of the rapier backend (for its own checks); `None` in reduced
+    /// coordinates.
+    pub fn rapier(&self) -> Option<&PhysicsWorld> {
+        self.mech.rapier()
+    }
+
+    /// Why the reduced chain could not take the last step (a singular configuration, a
+    /// non-finite state); `None` with rapier or while it steps.
+    pub fn failure(&self) -> Option<&str> {
+        self.mech.failure()
+    }
+
+    /// The bone a burr that does not spin rests on for the next step, its ball of radius
+    /// `ball_radius_m`:
+    /// `patch`, the filled voxels about the burr (bone frame, [`crate::bone::Bone::patch`]),
+    /// replaces the last patch; `None` keeps it. `offset` (m, bone frame) shifts it (the burr's
+    /// deflection: the contact holds the rigid ball). With rapier the contact is rapier's
+    /// (Coulomb friction `friction`; soft: a spring of stiffness `k_n_per_m` on the contact's
+    /// projected mass along `normal`, bone frame, damped enough to hold
+    /// [`CONTACT_DESIGN_FORCE_N`]); with the reduced chain a penalty contact of the same
+    /// stiffness and friction ([`ReducedHandheld`]).
+    pub fn rest_on_bone(
+        &mut self,
+        patch: Option<Voxels>,
+        offset: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        ball_radius_m: f64,
+        k_n_per_m: f64,
+        friction: f64,
+    ) {
+        self.mech
+            .rest_on_bone(patch, offset, normal, ball_radius_m, k_n_per_m, friction);
+    }
+
+    /// No bone under the burr (it spins again, or is off the bone).
+    pub fn leave_bone(&mut self) {
+        self.mech.leave_bone();
+    }
+
+    /// The force (N, world) the bone ([`Self::rest_on_bone`]) put on the burr
+    /// over the last step; `None` when no stopped burr has touched it yet.
+    pub fn bone_surface_force(&self) -> Option<Vector3<f64>> {
+        self.mech.bone_surface_force()
+    }
+
+    /// Adds the operator's hand mass to the handle (the hand moves with it).
+    /// (The URDF importer gives a body its mass as "additional" mass, so the hand's is added to
+    /// it rather than set beside it; the base's rotation is locked, so its inertia tensor does
+    /// not matter.)
+    pub fn add_hand_mass(&mut self, mass_kg: f64) {
+        self.mech.add_hand_mass(self.base_link_mass, mass_kg);
+        self.total_mass += mass_kg;
+    }
+
+    /// Fixes the base to the world where it is (a fixed mount, e.g. the slave of a
+    /// teleoperated setup): the hand no longer moves it.
+    pub fn fix_base(&mut self) {
+        self.mech.fix_base();
+    }
+
+    /// Mass of the whole robot (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+
+    /// Pose of the robot base (its paper frame) in the world.
+    pub fn base_pose(&self) -> Isometry3<f64> {
+        self.mech.base_pose()
+    }
+
+    /// Linear velocity of the base (m/s).
+    pub fn base_velocity(&self) -> Vector3<f64> {
+        self.mech.base_velocity()
+    }
+
+    /// Slider positions q measured in the base frame (m).
+    pub fn slider_positions(&self) -> Vector3<f64> {
+        self.mech.slider_positions()
+    }
+
+    /// Burr centre in the world: where the rigid mechanism puts it, plus its deflection under
+    /// the cutting force ([`Self::set_deflection`]).
+    pub fn burr_centre(&self) -> Point3<f64> {
+        let rigid = self.mech.rigid_burr_centre();
+        if self.deflection == Vector3::zeros() {
+            rigid
+        } else {
+            rigid + self.deflection
+        }
+    }
+
+    /// Sets the burr's deflection from its rigid place (m, world): the tool's compliance and the
+    /// joints' play under the cutting force, quasi-static (the burr on its shank is a
+    /// kilohertz mode, far above the loops).
+    pub fn set_deflection(&mut self, d: &Vector3<f64>) {
+        self.deflection = *d;
+    }
+
+    /// The burr's deflection from its rigid place (m, world).
+    pub fn deflection(&self) -> Vector3<f64> {
+        self.deflection
+    }
+
+    /// Burr-centre velocity (m/s).
+    pub fn burr_velocity(&self) -> Vector3<f64> {
+        self.mech.burr_velocity(&self.burr_centre())
+    }
+
+    /// Burr centre in the base frame.
+    pub fn burr_in_base(&self) -> Point3<f64> {
+        self.base_pose().inverse() * self.burr_centre()
+    }
+
+    /// Largest loop-closure error (m).
+    pub fn loop_error(&self) -> f64 {
+        self.mech.loop_error()
+    }
+
+    /// The worst error of the loop closures, the tree joints and the angular support, each
+    /// joint measured on the axes it locks (the sliders' drives and limits are not locks).
+    /// `loop_error` is this step's [`HandheldWorld::loop_error`], which every caller has
+    /// already computed.
+    pub fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
+        self.mech.joint_errors(loop_error)
+    }
+
+    /// Sets the drives' velocity commands (m/s), held for `dt` seconds: each drive reaches for
+    /// its command within its speed and acceleration limits.
+    pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
+        let v = self.drives.realise(v_cmd, dt);
+        self.mech
+            .set_drive_velocities(&v, self.drives.params.velocity_gain_n_s_m);
+    }
+
+    /// Replaces the external force on the base (the hand's force), N.
+    pub fn set_base_force(&mut self, f: &Vector3<f64>) {
+        self.mech.set_base_force(f);
+    }
+
+    /// Replaces the external force on the burr (the cutting force), N, applied at its centre
+    /// (on the body carrying the burr, so it also gives that body the force's moment).
+    pub fn set_burr_force(&mut self, f: &Vector3<f64>) {
+        let at = self.burr_centre();
+        self.mech.set_burr_force(f, &at);
+    }
+
+    /// Pose of the bone now.
+    pub fn bone_pose(&self) -> Isometry3<f64> {
+        self.mech.bone_pose()
+    }
+
+    /// Moves the bone to `pose` at the end of the next step.
+    pub fn set_bone_pose(&mut self, pose: &Isometry3<f64>) {
+        self.mech.set_bone_pose(pose);
+    }
+
+    /// Advances the world by one step.
+    pub fn step(&mut self) {
+        self.mech.step();
+    }
+}
+
+impl RapierHandheld {
+    /// The URDF's bodies and joints in a new rapier world, the base at `base_pose`, every
+    /// slider at `q_home` (mid-stroke).
+    fn build(
+        urdf: &Urdf,
+        base_pose: &Isometry3<f64>,
+        q_home: f64,
+        solver: &SolverSettings,
+        drive: &DriveParams,
+    ) -> Result<RapierHandheld, UserError> {
+        let mut physics = new_world(solver);
+        let robot = load_parsed(&mut physics, urdf, base_pose, TreeJoints::Impulse)?;
         let base = robot.link("base")?;
         let platform = robot.link("platform")?;
         let burr_body = robot.link("burr")?;
@@ -163,7 +445,7 @@ impl HandheldWorld {
             )
         });
         // Move every moving body from q = 0 to mid-stroke: a translation along the base's +z.
-        let shift = base_pose.rotation * Vector3::new(0.0, 0.0, q_home.x);
+        let shift = base_pose.rotation * Vector3::new(0.0, 0.0, q_home);
         let mut bodies: Vec<RigidBodyHandle> = robot.links.values().copied().collect();
         bodies.sort_by_key(|h| h.into_raw_parts());
         bodies.dedup();
@@ -212,43 +494,15 @@ impl HandheldWorld {
                 .pose(pose_to_glam(&Isometry3::identity()))
                 .build(),
         );
-        let total_mass = robot.total_mass_kg;
-        let reduced = match solver.backend {
-            Backend::Rapier => None,
-            Backend::Reduced => {
-                let chain = ReducedChain::new(
-                    &urdf_path.display().to_string(),
-                    &urdf.robot,
-                    &urdf.extensions,
-                    &base_pose,
-                    q_home.x,
-                    &vec_to_na(physics.gravity),
-                    drive,
-                    1.0 / solver.rate_hz,
-                    solver.substeps,
-                )?;
-                let bodies = chain
-                    .link_states()
-                    .iter()
-                    .map(|(name, ..)| robot.link(name))
-                    .collect::<Result<Vec<_>, _>>()?;
-                Some(Reduced {
-                    chain,
-                    bodies,
-                    bone: Isometry3::identity(),
-                    bone_next: None,
-                    failure: None,
-                    patch: Vec::new(),
-                    patch_half: 0.0,
-                    touched: false,
-                    sync: true,
-                })
-            }
-        };
-        let mut world = HandheldWorld {
+        // One name per body (its first link by name), in name order.
+        let mut watch: Vec<(String, RigidBodyHandle)> =
+            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
+        watch.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut seen = std::collections::HashSet::new();
+        watch.retain(|(_, b)| seen.insert(*b));
+        Ok(RapierHandheld {
             physics: super::Physics(physics),
             robot,
-            geometry: *geometry,
             base,
             sliders,
             slider_joints,
@@ -256,56 +510,125 @@ impl HandheldWorld {
             burr,
             bone,
             slider_home,
-            drives: SliderDrives::new(*drive),
-            total_mass,
-            deflection: Vector3::zeros(),
             surface: None,
-            reduced,
+            watch,
+        })
+    }
+}
+
+impl Mechanism for RapierHandheld {
+    fn backend(&self) -> Backend {
+        Backend::Rapier
+    }
+
+    fn base_pose(&self) -> Isometry3<f64> {
+        pose_to_na(self.physics.0.bodies[self.base].position())
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.robot.link_pose(&self.physics.0.bodies, name)
+    }
+
+    fn watched(&self) -> Vec<Watched> {
+        self.watch
+            .iter()
+            .map(|(name, b)| Watched::of(name, &self.physics.0.bodies[*b]))
+            .collect()
+    }
+
+    fn failure(&self) -> Option<&str> {
+        None
+    }
+
+    fn loop_error(&self) -> f64 {
+        self.robot.loop_error(&self.physics.0.bodies)
+    }
+
+    fn step(&mut self) {
+        self.physics.0.step();
+    }
+}
+
+impl HandheldMechanism for RapierHandheld {
+    fn clone_box(&self) -> Box<dyn HandheldMechanism> {
+        Box::new(self.clone())
+    }
+
+    fn base_velocity(&self) -> Vector3<f64> {
+        vec_to_na(self.physics.0.bodies[self.base].linvel())
+    }
+
+    fn slider_positions(&self) -> Vector3<f64> {
+        let inv = self.base_pose().inverse();
+        Vector3::from_fn(|i, _| {
+            let p = inv * pose_to_na(self.physics.0.bodies[self.sliders[i]].position());
+            p.translation.vector.z - self.slider_home[i].z
+        })
+    }
+
+    fn rigid_burr_centre(&self) -> Point3<f64> {
+        pose_to_na(self.physics.0.bodies[self.burr.0].position()) * self.burr.1
+    }
+
+    fn burr_velocity(&self, at: &Point3<f64>) -> Vector3<f64> {
+        let b = &self.physics.0.bodies[self.burr.0];
+        vec_to_na(b.velocity_at_point(vec_to_glam(&at.coords)))
+    }
+
+    fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
+        let mut e = super::JointErrors {
+            loops_m: loop_error,
+            ..Default::default()
         };
-        world.sync_bodies();
-        Ok(world)
+        let bodies = &self.physics.0.bodies;
+        for (h, j) in self.physics.0.impulse_joints.iter() {
+            if self.robot.closures.iter().any(|c| c.joint == h) {
+                continue;
+            }
+            let (lin, ang) = super::locked_violation(bodies, j);
+            if h == self.support {
+                e.support_rad = e.support_rad.max(ang);
+            } else {
+                e.tree_m = e.tree_m.max(lin);
+                e.tree_rad = e.tree_rad.max(ang);
+            }
+        }
+        e
     }
 
-    /// The rapier bodies moved to where the reduced chain has the links (no-op with rapier).
-    fn sync_bodies(&mut self) {
-        let Some(r) = &self.reduced else { return };
-        for ((_, pose, v), &b) in r.chain.link_states().iter().zip(&r.bodies) {
-            let body = &mut self.physics.0.bodies[b];
-            body.set_position(pose_to_glam(pose), false);
-            body.set_linvel(vec_to_glam(v), false);
+    fn set_drive_velocities(&mut self, v: &Vector3<f64>, gain_n_s_m: f64) {
+        let gain = gain_n_s_m as f32;
+        for (i, &j) in self.slider_joints.iter().enumerate() {
+            if let Some(joint) = self.physics.0.impulse_joints.get_mut(j, true) {
+                joint
+                    .data
+                    .set_motor_velocity(JointAxis::LinX, v[i] as f32, gain);
+            }
         }
     }
 
-    /// Whether the rapier bodies follow a reduced chain at every step (they do unless told
-    /// otherwise; with rapier they are the mechanism and always do).
-    pub fn keep_bodies_in_step(&mut self, on: bool) {
-        if let Some(r) = &mut self.reduced {
-            r.sync = on;
-        }
-        self.sync_bodies();
+    fn set_base_force(&mut self, f: &Vector3<f64>) {
+        let b = &mut self.physics.0.bodies[self.base];
+        b.reset_forces(true);
+        b.add_force(vec_to_glam(f), true);
     }
 
-    /// Whether the rapier bodies hold the links' poses now.
-    pub fn bodies_in_step(&self) -> bool {
-        self.reduced.as_ref().is_none_or(|r| r.sync)
+    fn set_burr_force(&mut self, f: &Vector3<f64>, at: &Point3<f64>) {
+        let b = &mut self.physics.0.bodies[self.burr.0];
+        b.reset_forces(true);
+        b.reset_torques(true);
+        b.add_force_at_point(vec_to_glam(f), vec_to_glam(&at.coords), true);
     }
 
-    /// Why the reduced chain could not take the last step (a singular configuration, a
-    /// non-finite state); `None` with rapier or while it steps.
-    pub fn failure(&self) -> Option<&str> {
-        self.reduced.as_ref()?.failure.as_deref()
+    fn bone_pose(&self) -> Isometry3<f64> {
+        pose_to_na(self.physics.0.bodies[self.bone].position())
     }
 
-    /// The bone a burr that does not spin rests on for the next step, its ball of radius
-    /// `ball_radius_m`:
-    /// `patch`, the filled voxels about the burr (bone frame, [`crate::bone::Bone::patch`]),
-    /// replaces the last patch; `None` keeps it. `offset` (m, bone frame) shifts it (the burr's
-    /// deflection: the contact holds the rigid ball). With rapier the contact is rapier's
-    /// (Coulomb friction `friction`; soft: a spring of stiffness `k_n_per_m` on the contact's
-    /// projected mass along `normal`, bone frame, damped enough to hold
-    /// [`CONTACT_DESIGN_FORCE_N`]); with the reduced chain a penalty contact of the same
-    /// stiffness and friction (below).
-    pub fn rest_on_bone(
+    fn set_bone_pose(&mut self, pose: &Isometry3<f64>) {
+        self.physics.0.bodies[self.bone].set_next_kinematic_position(pose_to_glam(pose));
+    }
+
+    fn rest_on_bone(
         &mut self,
         patch: Option<Voxels>,
         offset: &Vector3<f64>,
@@ -314,51 +637,6 @@ impl HandheldWorld {
         k_n_per_m: f64,
         friction: f64,
     ) {
-        if self.reduced.is_some() {
-            // The reduced chain: a penalty contact along `normal` whose depth is the ball's
-            // deepest overlap with the patch's voxels (closest point of each voxel's cube), its
-            // stiffness `k_n_per_m`, critically damped on the burr point's effective mass along
-            // the normal, with Coulomb friction `friction`.
-            let bone = self.bone_pose();
-            let centre = self.rigid_burr_centre();
-            let Some(r) = &mut self.reduced else {
-                return;
-            };
-            if let Some(v) = patch {
-                r.patch = v
-                    .voxels()
-                    .filter(|d| !d.state.is_empty())
-                    .map(|d| vec_to_na(d.center))
-                    .collect();
-                r.patch_half = 0.5 * v.voxel_size().x as f64;
-            }
-            r.touched = true;
-            let c = (bone.inverse() * centre).coords - offset;
-            let half = Vector3::repeat(r.patch_half);
-            let depth = r
-                .patch
-                .iter()
-                .map(|v| {
-                    let closest = c.sup(&(v - half)).inf(&(v + half));
-                    ball_radius_m - (c - closest).norm()
-                })
-                .fold(f64::NEG_INFINITY, f64::max);
-            let n_world = bone.rotation * normal;
-            let m = r.chain.effective_mass(&n_world);
-            let damping = if m.is_finite() {
-                2.0 * (k_n_per_m * m).sqrt()
-            } else {
-                0.0
-            };
-            r.chain.set_contact(Some(super::reduced::Contact {
-                normal: n_world,
-                depth,
-                stiffness: k_n_per_m,
-                damping,
-                friction,
-            }));
-            return;
-        }
         if self.surface.is_none() {
             let collider = |radius: f64| {
                 ColliderBuilder::ball(radius as f32)
@@ -429,24 +707,14 @@ impl HandheldWorld {
         )));
     }
 
-    /// No bone under the burr (it spins again, or is off the bone).
-    pub fn leave_bone(&mut self) {
-        if let Some(r) = &mut self.reduced {
-            r.chain.set_contact(None);
-            return;
-        }
+    fn leave_bone(&mut self) {
         if let Some(s) = &self.surface {
             self.physics.0.colliders[s.ball].set_enabled(false);
             self.physics.0.colliders[s.patch].set_enabled(false);
         }
     }
 
-    /// The force (N, world) the bone ([`Self::rest_on_bone`]) put on the burr
-    /// over the last step; `None` when no stopped burr has touched it yet.
-    pub fn bone_surface_force(&self) -> Option<Vector3<f64>> {
-        if let Some(r) = &self.reduced {
-            return r.touched.then(|| r.chain.contact_force());
-        }
+    fn bone_surface_force(&self) -> Option<Vector3<f64>> {
         let s = self.surface.as_ref()?;
         let Some(pair) = self.physics.0.contact_pair(s.ball, s.patch) else {
             return Some(Vector3::zeros());
@@ -457,223 +725,235 @@ impl HandheldWorld {
         Some(if pair.collider1 == s.ball { -f } else { f })
     }
 
-    /// Adds the operator's hand mass to the handle (the hand moves with it).
-    /// (The URDF importer gives a body its mass as "additional" mass, so the hand's is added to
-    /// it rather than set beside it; the base's rotation is locked, so its inertia tensor does
-    /// not matter.)
-    pub fn add_hand_mass(&mut self, mass_kg: f64) {
-        let base_mass = self.robot.link_masses.get("base").copied().unwrap_or(0.0);
-        self.physics.0.bodies[self.base].set_additional_mass((base_mass + mass_kg) as f32, true);
-        self.total_mass += mass_kg;
-        if let Some(r) = &mut self.reduced {
-            r.chain.add_base_mass(mass_kg);
-        }
+    fn add_hand_mass(&mut self, base_link_mass_kg: f64, mass_kg: f64) {
+        self.physics.0.bodies[self.base]
+            .set_additional_mass((base_link_mass_kg + mass_kg) as f32, true);
     }
 
-    /// Fixes the base to the world where it is (a fixed mount, e.g. the slave of a
-    /// teleoperated setup): the hand no longer moves it.
-    pub fn fix_base(&mut self) {
+    fn fix_base(&mut self) {
         self.physics.0.bodies[self.base].set_body_type(RigidBodyType::Fixed, true);
-        if let Some(r) = &mut self.reduced {
-            r.chain.fix_base();
-        }
     }
 
-    /// Mass of the whole robot (kg).
-    pub fn total_mass(&self) -> f64 {
-        self.total_mass
+    fn rapier(&self) -> Option<&PhysicsWorld> {
+        Some(&self.physics.0)
     }
+}
 
-    /// Pose of the robot base (its paper frame) in the world.
-    pub fn base_pose(&self) -> Isometry3<f64> {
-        match &self.reduced {
-            Some(r) => r.chain.base_pose(),
-            None => pose_to_na(self.physics.0.bodies[self.base].position()),
-        }
-    }
-
-    /// Linear velocity of the base (m/s).
-    pub fn base_velocity(&self) -> Vector3<f64> {
-        match &self.reduced {
-            Some(r) => r.chain.base_velocity(),
-            None => vec_to_na(self.physics.0.bodies[self.base].linvel()),
-        }
-    }
-
-    /// Slider positions q measured in the base frame (m).
-    pub fn slider_positions(&self) -> Vector3<f64> {
-        if let Some(r) = &self.reduced {
-            return r.chain.q();
-        }
-        let inv = self.base_pose().inverse();
-        Vector3::from_fn(|i, _| {
-            let p = inv * pose_to_na(self.physics.0.bodies[self.sliders[i]].position());
-            p.translation.vector.z - self.slider_home[i].z
+impl ReducedHandheld {
+    /// The chain of `urdf` with its base at `base_pose` and every slider at `q_home`; the
+    /// links' frames in their bodies are read from the same URDF loaded into rapier
+    /// (`rapier`), so that a link's pose is the one rapier's body would have.
+    fn build(
+        urdf: &Urdf,
+        base_pose: &Isometry3<f64>,
+        q_home: f64,
+        solver: &SolverSettings,
+        drive: &DriveParams,
+        rapier: &RapierHandheld,
+    ) -> Result<ReducedHandheld, UserError> {
+        let chain = ReducedChain::new(
+            &urdf.path.display().to_string(),
+            &urdf.robot,
+            &urdf.extensions,
+            base_pose,
+            q_home,
+            &vec_to_na(rapier.physics.0.gravity),
+            drive,
+            1.0 / solver.rate_hz,
+            solver.substeps,
+        )?;
+        let robot = &rapier.robot;
+        let bodies = chain
+            .link_states()
+            .iter()
+            .map(|(name, ..)| robot.link(name))
+            .collect::<Result<Vec<_>, _>>()?;
+        let links = robot
+            .links
+            .iter()
+            .filter_map(|(name, b)| {
+                let i = bodies.iter().position(|c| c == b)?;
+                let frame = robot
+                    .link_frames
+                    .get(name)
+                    .copied()
+                    .unwrap_or_else(Isometry3::identity);
+                Some((name.clone(), (i, frame)))
+            })
+            .collect();
+        Ok(ReducedHandheld {
+            chain,
+            links,
+            bone: Isometry3::identity(),
+            bone_next: None,
+            failure: None,
+            patch: Vec::new(),
+            patch_half: 0.0,
+            touched: false,
         })
     }
+}
 
-    /// Burr centre in the world: where the rigid mechanism puts it, plus its deflection under
-    /// the cutting force ([`Self::set_deflection`]).
-    pub fn burr_centre(&self) -> Point3<f64> {
-        let rigid = self.rigid_burr_centre();
-        if self.deflection == Vector3::zeros() {
-            rigid
-        } else {
-            rigid + self.deflection
-        }
+impl Mechanism for ReducedHandheld {
+    fn backend(&self) -> Backend {
+        Backend::Reduced
     }
 
-    /// Burr centre in the world where the rigid mechanism puts it (without its deflection).
+    fn base_pose(&self) -> Isometry3<f64> {
+        self.chain.base_pose()
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        let (i, frame) = self.links.get(name)?;
+        Some(self.chain.link_states()[*i].1 * frame)
+    }
+
+    /// The base alone: the chain is finite or has failed ([`Mechanism::failure`]), and the
+    /// rest of it is within the mechanism's reach of its base.
+    fn watched(&self) -> Vec<Watched> {
+        vec![Watched {
+            name: "base".into(),
+            position: self.chain.base_pose().translation.vector,
+            linvel: self.chain.base_velocity(),
+            angvel: Vector3::zeros(),
+        }]
+    }
+
+    fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    fn loop_error(&self) -> f64 {
+        self.chain.residual()
+    }
+
+    fn step(&mut self) {
+        if self.failure.is_none() {
+            if let Err(e) = self.chain.step() {
+                self.failure = Some(e);
+            }
+        }
+        if let Some(b) = self.bone_next.take() {
+            self.bone = b;
+        }
+    }
+}
+
+impl HandheldMechanism for ReducedHandheld {
+    fn clone_box(&self) -> Box<dyn HandheldMechanism> {
+        Box::new(self.clone())
+    }
+
+    fn base_velocity(&self) -> Vector3<f64> {
+        self.chain.base_velocity()
+    }
+
+    fn slider_positions(&self) -> Vector3<f64> {
+        self.chain.q()
+    }
+
     fn rigid_burr_centre(&self) -> Point3<f64> {
-        if let Some(r) = &self.reduced {
-            return Point3::from(r.chain.burr_centre());
-        }
-        pose_to_na(self.physics.0.bodies[self.burr.0].position()) * self.burr.1
+        Point3::from(self.chain.burr_centre())
     }
 
-    /// Sets the burr's deflection from its rigid place (m, world): the tool's compliance and the
-    /// joints' play under the cutting force, quasi-static (the burr on its shank is a
-    /// kilohertz mode, far above the loops).
-    pub fn set_deflection(&mut self, d: &Vector3<f64>) {
-        self.deflection = *d;
+    fn burr_velocity(&self, _at: &Point3<f64>) -> Vector3<f64> {
+        self.chain.burr_velocity()
     }
 
-    /// The burr's deflection from its rigid place (m, world).
-    pub fn deflection(&self) -> Vector3<f64> {
-        self.deflection
-    }
-
-    /// Burr-centre velocity (m/s).
-    pub fn burr_velocity(&self) -> Vector3<f64> {
-        if let Some(r) = &self.reduced {
-            return r.chain.burr_velocity();
-        }
-        let b = &self.physics.0.bodies[self.burr.0];
-        vec_to_na(b.velocity_at_point(vec_to_glam(&self.burr_centre().coords)))
-    }
-
-    /// Burr centre in the base frame.
-    pub fn burr_in_base(&self) -> Point3<f64> {
-        self.base_pose().inverse() * self.burr_centre()
-    }
-
-    /// Largest loop-closure error (m).
-    pub fn loop_error(&self) -> f64 {
-        if let Some(r) = &self.reduced {
-            return r.chain.residual();
-        }
-        self.robot.loop_error(&self.physics.0.bodies)
-    }
-
-    /// The worst error of the loop closures, the tree joints and the angular support, each
-    /// joint measured on the axes it locks (the sliders' drives and limits are not locks).
-    /// `loop_error` is this step's [`HandheldWorld::loop_error`], which every caller has
-    /// already computed.
-    pub fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
-        let mut e = super::JointErrors {
+    /// The tree joints hold by construction in reduced coordinates, the loops to the FK's
+    /// tolerance (`loop_error`); the support complies with the links, and its figure is the
+    /// platform's tilt from where it holds it.
+    fn joint_errors(&self, loop_error: f64) -> super::JointErrors {
+        super::JointErrors {
             loops_m: loop_error,
+            support_rad: self.chain.support_tilt(),
             ..Default::default()
+        }
+    }
+
+    fn set_drive_velocities(&mut self, v: &Vector3<f64>, _gain_n_s_m: f64) {
+        self.chain.set_drive_targets(v);
+    }
+
+    fn set_base_force(&mut self, f: &Vector3<f64>) {
+        self.chain.set_base_force(f);
+    }
+
+    fn set_burr_force(&mut self, f: &Vector3<f64>, _at: &Point3<f64>) {
+        self.chain.set_burr_force(f);
+    }
+
+    fn bone_pose(&self) -> Isometry3<f64> {
+        self.bone
+    }
+
+    fn set_bone_pose(&mut self, pose: &Isometry3<f64>) {
+        self.bone_next = Some(*pose);
+    }
+
+    /// A penalty contact along `normal` whose depth is the ball's deepest overlap with the
+    /// patch's voxels (closest point of each voxel's cube), its stiffness `k_n_per_m`,
+    /// critically damped on the burr point's effective mass along the normal, with Coulomb
+    /// friction `friction`.
+    fn rest_on_bone(
+        &mut self,
+        patch: Option<Voxels>,
+        offset: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        ball_radius_m: f64,
+        k_n_per_m: f64,
+        friction: f64,
+    ) {
+        let bone = self.bone_pose();
+        let centre = self.rigid_burr_centre();
+        if let Some(v) = patch {
+            self.patch = v
+                .voxels()
+                .filter(|d| !d.state.is_empty())
+                .map(|d| vec_to_na(d.center))
+                .collect();
+            self.patch_half = 0.5 * v.voxel_size().x as f64;
+        }
+        self.touched = true;
+        let c = (bone.inverse() * centre).coords - offset;
+        let half = Vector3::repeat(self.patch_half);
+        let depth = self
+            .patch
+            .iter()
+            .map(|v| {
+                let closest = c.sup(&(v - half)).inf(&(v + half));
+                ball_radius_m - (c - closest).norm()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        let n_world = bone.rotation * normal;
+        let m = self.chain.effective_mass(&n_world);
+        let damping = if m.is_finite() {
+            2.0 * (k_n_per_m * m).sqrt()
+        } else {
+            0.0
         };
-        if let Some(r) = &self.reduced {
-            // The tree joints hold by construction in reduced coordinates, the loops to the
-            // FK's tolerance (`loop_error`); the support complies with the links, and its
-            // figure is the platform's tilt from where it holds it.
-            e.support_rad = r.chain.support_tilt();
-            return e;
-        }
-        let bodies = &self.physics.0.bodies;
-        for (h, j) in self.physics.0.impulse_joints.iter() {
-            if self.robot.closures.iter().any(|c| c.joint == h) {
-                continue;
-            }
-            let (lin, ang) = super::locked_violation(bodies, j);
-            if h == self.support {
-                e.support_rad = e.support_rad.max(ang);
-            } else {
-                e.tree_m = e.tree_m.max(lin);
-                e.tree_rad = e.tree_rad.max(ang);
-            }
-        }
-        e
+        self.chain.set_contact(Some(super::reduced::Contact {
+            normal: n_world,
+            depth,
+            stiffness: k_n_per_m,
+            damping,
+            friction,
+        }));
     }
 
-    /// Sets the drives' velocity commands (m/s), held for `dt` seconds: each drive reaches for
-    /// its command within its speed and acceleration limits.
-    pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
-        let v = self.drives.realise(v_cmd, dt);
-        if let Some(r) = &mut self.reduced {
-            r.chain.set_drive_targets(&v);
-            return;
-        }
-        let gain = self.drives.params.velocity_gain_n_s_m as f32;
-        for (i, &j) in self.slider_joints.iter().enumerate() {
-            if let Some(joint) = self.physics.0.impulse_joints.get_mut(j, true) {
-                joint
-                    .data
-                    .set_motor_velocity(JointAxis::LinX, v[i] as f32, gain);
-            }
-        }
+    fn leave_bone(&mut self) {
+        self.chain.set_contact(None);
     }
 
-    /// Replaces the external force on the base (the hand's force), N.
-    pub fn set_base_force(&mut self, f: &Vector3<f64>) {
-        if let Some(r) = &mut self.reduced {
-            r.chain.set_base_force(f);
-            return;
-        }
-        let b = &mut self.physics.0.bodies[self.base];
-        b.reset_forces(true);
-        b.add_force(vec_to_glam(f), true);
+    fn bone_surface_force(&self) -> Option<Vector3<f64>> {
+        self.touched.then(|| self.chain.contact_force())
     }
 
-    /// Replaces the external force on the burr (the cutting force), N, applied at its centre
-    /// (on the body carrying the burr, so it also gives that body the force's moment).
-    pub fn set_burr_force(&mut self, f: &Vector3<f64>) {
-        if let Some(r) = &mut self.reduced {
-            r.chain.set_burr_force(f);
-            return;
-        }
-        let p = self.burr_centre();
-        let b = &mut self.physics.0.bodies[self.burr.0];
-        b.reset_forces(true);
-        b.reset_torques(true);
-        b.add_force_at_point(vec_to_glam(f), vec_to_glam(&p.coords), true);
+    fn add_hand_mass(&mut self, _base_link_mass_kg: f64, mass_kg: f64) {
+        self.chain.add_base_mass(mass_kg);
     }
 
-    /// Pose of the bone's kinematic body now.
-    pub fn bone_pose(&self) -> Isometry3<f64> {
-        if let Some(r) = &self.reduced {
-            return r.bone;
-        }
-        pose_to_na(self.physics.0.bodies[self.bone].position())
-    }
-
-    /// Moves the bone's kinematic body to `pose` at the end of the next step.
-    pub fn set_bone_pose(&mut self, pose: &Isometry3<f64>) {
-        if let Some(r) = &mut self.reduced {
-            r.bone_next = Some(*pose);
-            return;
-        }
-        self.physics.0.bodies[self.bone].set_next_kinematic_position(pose_to_glam(pose));
-    }
-
-    /// Advances the world by one step.
-    pub fn step(&mut self) {
-        let Some(r) = &mut self.reduced else {
-            self.physics.0.step();
-            return;
-        };
-        if r.failure.is_none() {
-            if let Err(e) = r.chain.step() {
-                r.failure = Some(e);
-            }
-        }
-        if let Some(b) = r.bone_next.take() {
-            r.bone = b;
-            self.physics.0.bodies[self.bone].set_position(pose_to_glam(&b), false);
-        }
-        if r.sync {
-            self.sync_bodies();
-        }
+    fn fix_base(&mut self) {
+        self.chain.fix_base();
     }
 }

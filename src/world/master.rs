@@ -68,28 +68,103 @@ struct ArmModel {
     joints: Vec<TreeJoint>,
 }
 
-/// The master arm's world.
+/// The master arm's world: what every backend shares (the mass model behind the gravity
+/// compensation, the handle's force, which joints the cables drive) around the mechanism that
+/// integrates the arm, chosen once when the world is built ([`SolverSettings::backend`]):
+/// rapier's multibody ([`RapierMaster`]) or the arm in its own coordinates
+/// ([`ReducedMaster`]). The run reads it through [`super::Mechanism`].
 #[derive(Clone)]
 pub struct MasterWorld {
-    /// The rapier world.
-    pub physics: super::Physics,
-    /// The robot as loaded.
-    pub robot: LoadedRobot,
     /// When `true` (the default), [`MasterWorld::step`] applies the motors' gravity
     /// compensation torques ([`MasterWorld::gravity_torques`]) before each step.
     pub gravity_compensation: bool,
     model: ArmModel,
     /// Indices into `model.joints` of j1…j7.
     chain: [usize; 7],
-    wrist: RigidBodyHandle,
     /// θ1–θ3 driven through cable springs rather than position motors.
     cable_driven: bool,
     /// External force on the handle at P (N, world).
     handle_force: Vector3<f64>,
-    /// The arm in its own coordinates ([`Backend::Reduced`]): it, not rapier, moves the
-    /// bodies, which follow it at every step.
-    reduced: Option<ReducedArm>,
-    /// Why the reduced arm could not take the last step.
+    mech: Box<dyn MasterMechanism>,
+}
+
+/// The arm's rapier bodies: the mechanism of the rapier backend, and the mirror of the reduced
+/// one (its bodies follow the arm at every step; the loop closures are measured on them).
+#[derive(Clone)]
+struct ArmBodies {
+    physics: super::Physics,
+    robot: LoadedRobot,
+    /// The body carrying the wrist point P (link5).
+    wrist: RigidBodyHandle,
+    /// The bodies the guard watches: one per body, named by its first link (by name).
+    watch: Vec<(String, RigidBodyHandle)>,
+}
+
+/// What [`MasterWorld`] asks of the mechanism that integrates the arm, whichever backend it is
+/// (`model` and `chain` are the world's, shared by both).
+trait MasterMechanism: super::Mechanism + Send {
+    fn clone_box(&self) -> Box<dyn MasterMechanism>;
+    /// The arm's rapier bodies (the mechanism's own, or the mirror that follows it).
+    fn bodies(&self) -> &ArmBodies;
+    /// The arm in its own coordinates, when it is.
+    fn reduced_arm(&self) -> Option<&ReducedArm> {
+        None
+    }
+    /// Every tree joint's position (rad), in the mass model's order.
+    fn tree_angles(&self, model: &ArmModel) -> Vec<f64>;
+    /// See [`MasterWorld::set_targets`].
+    fn set_targets(
+        &mut self,
+        model: &ArmModel,
+        chain: &[usize; 7],
+        theta: &[f64; 6],
+        stiffness: f64,
+        damping: f64,
+    );
+    /// See [`MasterWorld::set_configuration`].
+    fn set_configuration(&mut self, model: &ArmModel, theta: &[f64; 6]);
+    /// See [`MasterWorld::set_cable_springs`].
+    fn set_cable_springs(&mut self, model: &ArmModel, chain: &[usize; 7], k: f64, rest: &[f64; 3]);
+    /// See [`MasterWorld::position_joint_velocities`].
+    fn position_joint_velocities(&self, model: &ArmModel, chain: &[usize; 7]) -> [f64; 3];
+    /// See [`MasterWorld::add_handle_mass`].
+    fn add_handle_mass(&mut self, mass_kg: f64);
+    /// The wrist point P in the world, and its velocity (m/s).
+    fn wrist_point(&self) -> Point3<f64>;
+    /// See [`MasterWorld::wrist_velocity`].
+    fn wrist_velocity(&self) -> Vector3<f64>;
+    /// One step with the gravity compensation torques `tau` of the joints `wanted` marks (none
+    /// when off) and `handle_force` on the handle at P.
+    fn step_with(
+        &mut self,
+        model: &ArmModel,
+        chain: &[usize; 7],
+        tau: Option<&[f64; 6]>,
+        wanted: &[bool; 6],
+        handle_force: &Vector3<f64>,
+    );
+}
+
+impl Clone for Box<dyn MasterMechanism> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
+
+/// M in rapier: the URDF tree as one multibody, its double parallelogram closed by impulse
+/// joints, position motors or joint springs on the active joints.
+#[derive(Clone)]
+struct RapierMaster {
+    bodies: ArmBodies,
+}
+
+/// M in its own six active coordinates ([`ReducedArm`]), the rapier bodies following it.
+#[derive(Clone)]
+struct ReducedMaster {
+    arm: ReducedArm,
+    /// The rapier bodies, moved to where the arm has the links at every step.
+    mirror: ArmBodies,
+    /// Why the arm could not take the last step.
     failure: Option<String>,
 }
 
@@ -293,9 +368,27 @@ impl MasterWorld {
                 ))
             }
         };
-        Ok(MasterWorld {
+        // One name per body (its first link by name), in name order.
+        let mut watch: Vec<(String, RigidBodyHandle)> =
+            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
+        watch.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut seen = std::collections::HashSet::new();
+        watch.retain(|(_, b)| seen.insert(*b));
+        let bodies = ArmBodies {
             physics: super::Physics(physics),
             robot,
+            wrist,
+            watch,
+        };
+        let mech: Box<dyn MasterMechanism> = match reduced {
+            None => Box::new(RapierMaster { bodies }),
+            Some(arm) => Box::new(ReducedMaster {
+                arm,
+                mirror: bodies,
+                failure: None,
+            }),
+        };
+        Ok(MasterWorld {
             gravity_compensation: true,
             model: ArmModel {
                 mass: GravityModel {
@@ -325,23 +418,32 @@ impl MasterWorld {
                 joints: tree,
             },
             chain,
-            wrist,
             cable_driven: false,
             handle_force: Vector3::zeros(),
-            reduced,
-            failure: None,
+            mech,
         })
     }
 
     /// The arm in its own coordinates, when the world was built with [`Backend::Reduced`].
     pub fn reduced_arm(&self) -> Option<&ReducedArm> {
-        self.reduced.as_ref()
+        self.mech.reduced_arm()
+    }
+
+    /// The arm's rapier world: the rapier backend's mechanism, or the bodies that follow the
+    /// arm in its own coordinates (for the rapier backend's own checks).
+    pub fn rapier(&self) -> &PhysicsWorld {
+        &self.mech.bodies().physics.0
+    }
+
+    /// The robot as loaded into the rapier world.
+    pub fn robot(&self) -> &LoadedRobot {
+        &self.mech.bodies().robot
     }
 
     /// Why the reduced arm could not take the last step (a singular mass matrix or drives, a
     /// state no longer finite); `None` with rapier.
     pub fn failure(&self) -> Option<&str> {
-        self.failure.as_deref()
+        self.mech.failure()
     }
 
     /// The active joints whose gravity compensation [`MasterWorld::step`] applies: all but
@@ -350,84 +452,20 @@ impl MasterWorld {
         std::array::from_fn(|k| !(self.cable_driven && k < 3))
     }
 
-    /// The rapier bodies moved to where the reduced arm has the links (no-op with rapier).
-    fn sync_bodies(&mut self) {
-        let Some(arm) = &self.reduced else { return };
-        for ((_, b), (pose, v, w)) in self.model.links.iter().zip(arm.link_states()) {
-            let body = &mut self.physics.0.bodies[*b];
-            body.set_position(pose_to_glam(&pose), false);
-            body.set_linvel(vec_to_glam(&v), false);
-            body.set_angvel(vec_to_glam(&w), false);
-        }
-    }
-
     /// Drives the active joints towards `theta` (θ1, θ2, θ3, θ5, θ6, θ7; rad) with position
     /// motors of the given stiffness (s⁻²) and damping (s⁻¹): rapier's acceleration-based motor
     /// model, per unit of the joint's effective inertia in the multibody (the motor alone gives a
     /// natural frequency √stiffness). The gravity load is carried by the compensation torques,
     /// not by the motors' error.
     pub fn set_targets(&mut self, theta: &[f64; 6], stiffness: f64, damping: f64) {
-        if let Some(arm) = &mut self.reduced {
-            for (k, &target) in theta.iter().enumerate() {
-                arm.set_drive(
-                    k,
-                    Drive::Motor {
-                        target,
-                        stiffness,
-                        damping,
-                    },
-                );
-            }
-            return;
-        }
-        // Chain indices of j1, j2, j3, j5, j6, j7 (j4 at index 3 is passive).
-        for (k, idx) in [0usize, 1, 2, 4, 5, 6].into_iter().enumerate() {
-            let h = self.model.joints[self.chain[idx]].handle;
-            if let Some(j) = self
-                .physics
-                .multibody_joints
-                .get_mut(h)
-                .and_then(|(mb, link)| mb.link_mut(link))
-            {
-                j.joint.data.set_motor_position(
-                    JointAxis::AngX,
-                    theta[k] as f32,
-                    stiffness as f32,
-                    damping as f32,
-                );
-            }
-        }
+        self.mech
+            .set_targets(&self.model, &self.chain, theta, stiffness, damping);
     }
 
-    /// Position of every tree joint read from its bodies: the rotation of the child link
-    /// relative to the parent's joint frame about the joint axis (twist angle, in (−π, π]).
+    /// Position of every tree joint: the rotation of the child link relative to the parent's
+    /// joint frame about the joint axis (twist angle, in (−π, π]).
     fn tree_angles(&self) -> Vec<f64> {
-        if let Some(arm) = &self.reduced {
-            return arm.tree_positions();
-        }
-        let poses: Vec<Isometry3<f64>> = self
-            .model
-            .links
-            .iter()
-            .map(|(_, b, ..)| pose_to_na(self.physics.0.bodies[*b].position()))
-            .collect();
-        self.model
-            .joints
-            .iter()
-            .map(|j| {
-                let rel = (poses[j.parent] * j.origin).rotation.inverse() * poses[j.child].rotation;
-                let q = rel.quaternion();
-                let a = 2.0 * q.imag().dot(&j.axis).atan2(q.w);
-                // 2·atan2 lies in (−2π, 2π]: wrap onto (−π, π].
-                if a > std::f64::consts::PI {
-                    a - std::f64::consts::TAU
-                } else if a <= -std::f64::consts::PI {
-                    a + std::f64::consts::TAU
-                } else {
-                    a
-                }
-            })
-            .collect()
+        self.mech.tree_angles(&self.model)
     }
 
     /// The joint angles θ1…θ7 read from the bodies' relative orientations (rad); θ4 is measured,
@@ -459,13 +497,13 @@ impl MasterWorld {
     pub fn gravity_model(&self) -> GravityModel {
         let mut m = self.model.mass.clone();
         m.base = self.base_pose();
-        m.gravity = vec_to_na(self.physics.0.gravity);
+        m.gravity = vec_to_na(self.rapier().gravity);
         m.held = self.tree_angles();
         m
     }
 
     fn base_pose(&self) -> Isometry3<f64> {
-        pose_to_na(self.physics.0.bodies[self.model.links[self.model.mass.root].1].position())
+        self.mech.bodies().base_pose(&self.model)
     }
 
     /// ∂V/∂θ at `theta`, the uncoupled joints at their `measured` tree positions, for the
@@ -476,7 +514,7 @@ impl MasterWorld {
         measured: &[f64],
         wanted: &[bool; 6],
     ) -> [f64; 6] {
-        let g = vec_to_na(self.physics.0.gravity);
+        let g = vec_to_na(self.rapier().gravity);
         self.model
             .mass
             .torques_with(theta, measured, &self.base_pose(), &g, wanted)
@@ -484,19 +522,12 @@ impl MasterWorld {
 
     /// The wrist point P (origin of frames 5–7) in the world.
     pub fn wrist_point(&self) -> Point3<f64> {
-        if let Some(arm) = &self.reduced {
-            return arm.handle().0;
-        }
-        Point3::from(
-            pose_to_na(self.physics.0.bodies[self.wrist].position())
-                .translation
-                .vector,
-        )
+        self.mech.wrist_point()
     }
 
     /// Largest loop-closure error (m).
     pub fn loop_error(&self) -> f64 {
-        self.robot.loop_error(&self.physics.0.bodies)
+        self.mech.loop_error()
     }
 
     /// Places the arm at the active joint angles `theta` (θ1, θ2, θ3, θ5, θ6, θ7; rad), every
@@ -504,49 +535,7 @@ impl MasterWorld {
     /// coordinates are set and its bodies moved there (the loop closures then hold as they
     /// are). For starting a run in place rather than driving there from the file's home.
     pub fn set_configuration(&mut self, theta: &[f64; 6]) {
-        let zeros = vec![0.0; self.model.joints.len()];
-        if let Some(arm) = &mut self.reduced {
-            arm.set_configuration(theta, &zeros);
-            self.sync_bodies();
-            return;
-        }
-        let target = self.model.mass.tree_positions(theta, &zeros);
-        let current = self.tree_angles();
-        let Some(first) = self.model.joints.first() else {
-            return;
-        };
-        let Some((mb, _)) = self.physics.0.multibody_joints.get_mut(first.handle) else {
-            return;
-        };
-        mb.forward_kinematics(&self.physics.0.bodies, false);
-        let mut disp = vec![0.0f32; mb.ndofs()];
-        for (j, (q, q0)) in self.model.joints.iter().zip(target.iter().zip(&current)) {
-            if let Some(link) = self
-                .physics
-                .multibody_joints
-                .get(j.handle)
-                .and_then(|(mb, l)| mb.link(l))
-            {
-                if let Some(d) = disp.get_mut(link.assembly_id()) {
-                    *d = (q - q0) as f32;
-                }
-            }
-        }
-        let (mb, _) = self
-            .physics
-            .0
-            .multibody_joints
-            .get_mut(first.handle)
-            .expect("checked above");
-        mb.apply_displacements(&disp);
-        mb.generalized_velocity_mut().fill(0.0);
-        mb.forward_kinematics(&self.physics.0.bodies, false);
-        mb.update_rigid_bodies(&mut self.physics.0.bodies, false);
-        for (_, b, ..) in &self.model.links {
-            let body = &mut self.physics.0.bodies[*b];
-            body.set_linvel(Default::default(), true);
-            body.set_angvel(Default::default(), true);
-        }
+        self.mech.set_configuration(&self.model, theta);
     }
 
     /// Drives θ1, θ2, θ3 through their cables instead of position motors: their motors are
@@ -554,58 +543,20 @@ impl MasterWorld {
     /// (N·m/rad) towards the motor angle `rest[i]` (rad, joint side; see
     /// [`crate::actuators::capstan::Capstan`]). Call once per step with the new motor angles.
     pub fn set_cable_springs(&mut self, k: f64, rest: &[f64; 3]) {
-        if let Some(arm) = &mut self.reduced {
-            for (i, &rest) in rest.iter().enumerate() {
-                arm.set_drive(i, Drive::Spring { rest, stiffness: k });
-            }
-            self.cable_driven = true;
-            return;
-        }
-        for (i, r) in rest.iter().enumerate() {
-            let h = self.model.joints[self.chain[i]].handle;
-            if let Some(j) = self
-                .physics
-                .multibody_joints
-                .get_mut(h)
-                .and_then(|(mb, link)| mb.link_mut(link))
-            {
-                j.joint.data.motor_axes.remove(JointAxesMask::ANG_X);
-                j.joint.set_spring(3, k as f32, *r as f32);
-            }
-        }
+        self.mech
+            .set_cable_springs(&self.model, &self.chain, k, rest);
         self.cable_driven = true;
     }
 
     /// Joint velocities of θ1, θ2, θ3 (rad/s), from the bodies' angular velocities.
     pub fn position_joint_velocities(&self) -> [f64; 3] {
-        if let Some(arm) = &self.reduced {
-            let w = arm.theta_dot();
-            return [w[0], w[1], w[2]];
-        }
-        std::array::from_fn(|i| {
-            let j = &self.model.joints[self.chain[i]];
-            let (parent, child) = (self.model.links[j.parent].1, self.model.links[j.child].1);
-            let frame = pose_to_na(self.physics.0.bodies[parent].position()) * j.origin;
-            let axis = frame.rotation * j.axis;
-            let w = vec_to_na(self.physics.0.bodies[child].angvel())
-                - vec_to_na(self.physics.0.bodies[parent].angvel());
-            w.dot(&axis)
-        })
+        self.mech
+            .position_joint_velocities(&self.model, &self.chain)
     }
 
     /// Adds `mass_kg` (the operator's hand) as a point mass at the wrist point P.
     pub fn add_handle_mass(&mut self, mass_kg: f64) {
-        if let Some(arm) = &mut self.reduced {
-            arm.add_handle_mass(mass_kg);
-            return;
-        }
-        let body = &mut self.physics.0.bodies[self.wrist];
-        // The body's mass properties are only assembled (from its colliders and the URDF's
-        // "additional" mass) at the first step: assemble them now, then add the hand.
-        body.recompute_mass_properties_from_colliders(&self.physics.0.colliders);
-        let mp = body.mass_properties().local_mprops;
-        let hand = MassProperties::new(Default::default(), mass_kg as f32, Default::default());
-        body.set_additional_mass_properties(mp + hand, true);
+        self.mech.add_handle_mass(mass_kg);
     }
 
     /// Replaces the external force on the handle (N, world), applied at the wrist point P
@@ -617,10 +568,7 @@ impl MasterWorld {
 
     /// The wrist point's velocity (m/s, world).
     pub fn wrist_velocity(&self) -> Vector3<f64> {
-        if let Some(arm) = &self.reduced {
-            return arm.handle().1;
-        }
-        vec_to_na(self.physics.0.bodies[self.wrist].linvel())
+        self.mech.wrist_velocity()
     }
 
     /// Applies the gravity compensation torques (replacing every body's user torques) when
@@ -628,51 +576,440 @@ impl MasterWorld {
     /// θ1–θ3 are cable-driven ([`MasterWorld::set_cable_springs`]) their compensation is the
     /// capstan motors' business (part of their command) and only the wrist's is applied here.
     pub fn step(&mut self) {
-        if self.reduced.is_some() {
-            let tau = if self.gravity_compensation {
-                self.measured_gravity_torques(&self.compensated_here())
-            } else {
-                [0.0; 6]
-            };
-            let f = self.handle_force;
-            let arm = self.reduced.as_mut().expect("checked");
-            arm.set_torques(&tau);
-            arm.set_handle_force(&f);
-            if self.failure.is_none() {
-                if let Err(e) = arm.step() {
-                    self.failure = Some(e);
+        let wanted = self.compensated_here();
+        let tau = self
+            .gravity_compensation
+            .then(|| self.measured_gravity_torques(&wanted));
+        self.mech.step_with(
+            &self.model,
+            &self.chain,
+            tau.as_ref(),
+            &wanted,
+            &self.handle_force,
+        );
+    }
+}
+
+impl ArmBodies {
+    /// The base's pose, read from its body.
+    fn base_pose(&self, model: &ArmModel) -> Isometry3<f64> {
+        pose_to_na(self.physics.0.bodies[model.links[model.mass.root].1].position())
+    }
+
+    /// Every tree joint's position read from the bodies' relative orientations.
+    fn tree_angles(&self, model: &ArmModel) -> Vec<f64> {
+        let poses: Vec<Isometry3<f64>> = model
+            .links
+            .iter()
+            .map(|(_, b, ..)| pose_to_na(self.physics.0.bodies[*b].position()))
+            .collect();
+        model
+            .joints
+            .iter()
+            .map(|j| {
+                let rel = (poses[j.parent] * j.origin).rotation.inverse() * poses[j.child].rotation;
+                let q = rel.quaternion();
+                let a = 2.0 * q.imag().dot(&j.axis).atan2(q.w);
+                // 2·atan2 lies in (−2π, 2π]: wrap onto (−π, π].
+                if a > std::f64::consts::PI {
+                    a - std::f64::consts::TAU
+                } else if a <= -std::f64::consts::PI {
+                    a + std::f64::consts::TAU
+                } else {
+                    a
+                }
+            })
+            .collect()
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.robot.link_pose(&self.physics.0.bodies, name)
+    }
+
+    fn watched(&self) -> Vec<super::Watched> {
+        self.watch
+            .iter()
+            .map(|(name, b)| super::Watched::of(name, &self.physics.0.bodies[*b]))
+            .collect()
+    }
+
+    fn loop_error(&self) -> f64 {
+        self.robot.loop_error(&self.physics.0.bodies)
+    }
+}
+
+impl super::Mechanism for RapierMaster {
+    fn backend(&self) -> Backend {
+        Backend::Rapier
+    }
+
+    fn base_pose(&self) -> Isometry3<f64> {
+        let root = self.bodies.robot.links.get("base").copied();
+        root.map_or_else(Isometry3::identity, |b| {
+            pose_to_na(self.bodies.physics.0.bodies[b].position())
+        })
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.bodies.link_pose(name)
+    }
+
+    fn watched(&self) -> Vec<super::Watched> {
+        self.bodies.watched()
+    }
+
+    fn failure(&self) -> Option<&str> {
+        None
+    }
+
+    fn loop_error(&self) -> f64 {
+        self.bodies.loop_error()
+    }
+
+    /// A step without torques or forces (the world's own [`MasterWorld::step`] applies them).
+    fn step(&mut self) {
+        self.bodies.physics.0.step();
+    }
+}
+
+impl MasterMechanism for RapierMaster {
+    fn clone_box(&self) -> Box<dyn MasterMechanism> {
+        Box::new(self.clone())
+    }
+
+    fn bodies(&self) -> &ArmBodies {
+        &self.bodies
+    }
+
+    fn tree_angles(&self, model: &ArmModel) -> Vec<f64> {
+        self.bodies.tree_angles(model)
+    }
+
+    fn set_targets(
+        &mut self,
+        model: &ArmModel,
+        chain: &[usize; 7],
+        theta: &[f64; 6],
+        stiffness: f64,
+        damping: f64,
+    ) {
+        // Chain indices of j1, j2, j3, j5, j6, j7 (j4 at index 3 is passive).
+        for (k, idx) in [0usize, 1, 2, 4, 5, 6].into_iter().enumerate() {
+            let h = model.joints[chain[idx]].handle;
+            if let Some(j) = self
+                .bodies
+                .physics
+                .0
+                .multibody_joints
+                .get_mut(h)
+                .and_then(|(mb, link)| mb.link_mut(link))
+            {
+                j.joint.data.set_motor_position(
+                    JointAxis::AngX,
+                    theta[k] as f32,
+                    stiffness as f32,
+                    damping as f32,
+                );
+            }
+        }
+    }
+
+    fn set_configuration(&mut self, model: &ArmModel, theta: &[f64; 6]) {
+        let zeros = vec![0.0; model.joints.len()];
+        let target = model.mass.tree_positions(theta, &zeros);
+        let current = self.bodies.tree_angles(model);
+        let Some(first) = model.joints.first() else {
+            return;
+        };
+        let physics = &mut self.bodies.physics.0;
+        let Some((mb, _)) = physics.multibody_joints.get_mut(first.handle) else {
+            return;
+        };
+        mb.forward_kinematics(&physics.bodies, false);
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (j, (q, q0)) in model.joints.iter().zip(target.iter().zip(&current)) {
+            if let Some(link) = physics
+                .multibody_joints
+                .get(j.handle)
+                .and_then(|(mb, l)| mb.link(l))
+            {
+                if let Some(d) = disp.get_mut(link.assembly_id()) {
+                    *d = (q - q0) as f32;
                 }
             }
-            self.sync_bodies();
-            return;
         }
-        for (_, b, ..) in &self.model.links {
-            self.physics.0.bodies[*b].reset_torques(true);
-            self.physics.0.bodies[*b].reset_forces(true);
+        let (mb, _) = physics
+            .multibody_joints
+            .get_mut(first.handle)
+            .expect("checked above");
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&physics.bodies, false);
+        mb.update_rigid_bodies(&mut physics.bodies, false);
+        for (_, b, ..) in &model.links {
+            let body = &mut physics.bodies[*b];
+            body.set_linvel(Default::default(), true);
+            body.set_angvel(Default::default(), true);
         }
-        if self.handle_force != Vector3::zeros() {
+    }
+
+    fn set_cable_springs(&mut self, model: &ArmModel, chain: &[usize; 7], k: f64, rest: &[f64; 3]) {
+        for (i, r) in rest.iter().enumerate() {
+            let h = model.joints[chain[i]].handle;
+            if let Some(j) = self
+                .bodies
+                .physics
+                .0
+                .multibody_joints
+                .get_mut(h)
+                .and_then(|(mb, link)| mb.link_mut(link))
+            {
+                j.joint.data.motor_axes.remove(JointAxesMask::ANG_X);
+                j.joint.set_spring(3, k as f32, *r as f32);
+            }
+        }
+    }
+
+    fn position_joint_velocities(&self, model: &ArmModel, chain: &[usize; 7]) -> [f64; 3] {
+        let bodies = &self.bodies.physics.0.bodies;
+        std::array::from_fn(|i| {
+            let j = &model.joints[chain[i]];
+            let (parent, child) = (model.links[j.parent].1, model.links[j.child].1);
+            let frame = pose_to_na(bodies[parent].position()) * j.origin;
+            let axis = frame.rotation * j.axis;
+            let w = vec_to_na(bodies[child].angvel()) - vec_to_na(bodies[parent].angvel());
+            w.dot(&axis)
+        })
+    }
+
+    fn add_handle_mass(&mut self, mass_kg: f64) {
+        let physics = &mut self.bodies.physics.0;
+        let body = &mut physics.bodies[self.bodies.wrist];
+        // The body's mass properties are only assembled (from its colliders and the URDF's
+        // "additional" mass) at the first step: assemble them now, then add the hand.
+        body.recompute_mass_properties_from_colliders(&physics.colliders);
+        let mp = body.mass_properties().local_mprops;
+        let hand = MassProperties::new(Default::default(), mass_kg as f32, Default::default());
+        body.set_additional_mass_properties(mp + hand, true);
+    }
+
+    fn wrist_point(&self) -> Point3<f64> {
+        Point3::from(
+            pose_to_na(self.bodies.physics.0.bodies[self.bodies.wrist].position())
+                .translation
+                .vector,
+        )
+    }
+
+    fn wrist_velocity(&self) -> Vector3<f64> {
+        vec_to_na(self.bodies.physics.0.bodies[self.bodies.wrist].linvel())
+    }
+
+    fn step_with(
+        &mut self,
+        model: &ArmModel,
+        chain: &[usize; 7],
+        tau: Option<&[f64; 6]>,
+        wanted: &[bool; 6],
+        handle_force: &Vector3<f64>,
+    ) {
+        for (_, b, ..) in &model.links {
+            self.bodies.physics.0.bodies[*b].reset_torques(true);
+            self.bodies.physics.0.bodies[*b].reset_forces(true);
+        }
+        if *handle_force != Vector3::zeros() {
             let p = self.wrist_point();
-            self.physics.0.bodies[self.wrist].add_force_at_point(
-                vec_to_glam(&self.handle_force),
+            self.bodies.physics.0.bodies[self.bodies.wrist].add_force_at_point(
+                vec_to_glam(handle_force),
                 vec_to_glam(&p.coords),
                 true,
             );
         }
-        if self.gravity_compensation {
-            let wanted = self.compensated_here();
-            let tau = self.measured_gravity_torques(&wanted);
+        if let Some(tau) = tau {
+            let bodies = &mut self.bodies.physics.0.bodies;
             for (k, idx) in [0usize, 1, 2, 4, 5, 6].into_iter().enumerate() {
                 if !wanted[k] {
                     continue;
                 }
-                let j = &self.model.joints[self.chain[idx]];
-                let (parent, child) = (self.model.links[j.parent].1, self.model.links[j.child].1);
-                let frame = pose_to_na(self.physics.0.bodies[parent].position()) * j.origin;
+                let j = &model.joints[chain[idx]];
+                let (parent, child) = (model.links[j.parent].1, model.links[j.child].1);
+                let frame = pose_to_na(bodies[parent].position()) * j.origin;
                 let t = frame.rotation * j.axis * tau[k];
-                self.physics.0.bodies[child].add_torque(vec_to_glam(&t), true);
-                self.physics.0.bodies[parent].add_torque(vec_to_glam(&-t), true);
+                bodies[child].add_torque(vec_to_glam(&t), true);
+                bodies[parent].add_torque(vec_to_glam(&-t), true);
             }
         }
-        self.physics.0.step();
+        self.bodies.physics.0.step();
+    }
+}
+
+impl ReducedMaster {
+    /// The rapier bodies moved to where the arm has the links.
+    fn sync_bodies(&mut self, model: &ArmModel) {
+        for ((_, b), (pose, v, w)) in model.links.iter().zip(self.arm.link_states()) {
+            let body = &mut self.mirror.physics.0.bodies[*b];
+            body.set_position(pose_to_glam(&pose), false);
+            body.set_linvel(vec_to_glam(&v), false);
+            body.set_angvel(vec_to_glam(&w), false);
+        }
+    }
+}
+
+impl super::Mechanism for ReducedMaster {
+    fn backend(&self) -> Backend {
+        Backend::Reduced
+    }
+
+    fn base_pose(&self) -> Isometry3<f64> {
+        let root = self.mirror.robot.links.get("base").copied();
+        root.map_or_else(Isometry3::identity, |b| {
+            pose_to_na(self.mirror.physics.0.bodies[b].position())
+        })
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.mirror.link_pose(name)
+    }
+
+    fn watched(&self) -> Vec<super::Watched> {
+        self.mirror.watched()
+    }
+
+    fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    /// Measured on the bodies that follow the arm (its couplings hold exactly; the bodies' f32
+    /// poses are what a loop check can see).
+    fn loop_error(&self) -> f64 {
+        self.mirror.loop_error()
+    }
+
+    /// A step without torques or forces (the world's own [`MasterWorld::step`] applies them);
+    /// the bodies are not moved (the world's step does that).
+    fn step(&mut self) {
+        if self.failure.is_none() {
+            if let Err(e) = self.arm.step() {
+                self.failure = Some(e);
+            }
+        }
+    }
+}
+
+impl MasterMechanism for ReducedMaster {
+    fn clone_box(&self) -> Box<dyn MasterMechanism> {
+        Box::new(self.clone())
+    }
+
+    fn bodies(&self) -> &ArmBodies {
+        &self.mirror
+    }
+
+    fn reduced_arm(&self) -> Option<&ReducedArm> {
+        Some(&self.arm)
+    }
+
+    fn tree_angles(&self, _model: &ArmModel) -> Vec<f64> {
+        self.arm.tree_positions()
+    }
+
+    fn set_targets(
+        &mut self,
+        _model: &ArmModel,
+        _chain: &[usize; 7],
+        theta: &[f64; 6],
+        stiffness: f64,
+        damping: f64,
+    ) {
+        for (k, &target) in theta.iter().enumerate() {
+            self.arm.set_drive(
+                k,
+                Drive::Motor {
+                    target,
+                    stiffness,
+                    damping,
+                },
+            );
+        }
+    }
+
+    fn set_configuration(&mut self, model: &ArmModel, theta: &[f64; 6]) {
+        let zeros = vec![0.0; model.joints.len()];
+        self.arm.set_configuration(theta, &zeros);
+        self.sync_bodies(model);
+    }
+
+    fn set_cable_springs(
+        &mut self,
+        _model: &ArmModel,
+        _chain: &[usize; 7],
+        k: f64,
+        rest: &[f64; 3],
+    ) {
+        for (i, &rest) in rest.iter().enumerate() {
+            self.arm.set_drive(i, Drive::Spring { rest, stiffness: k });
+        }
+    }
+
+    fn position_joint_velocities(&self, _model: &ArmModel, _chain: &[usize; 7]) -> [f64; 3] {
+        let w = self.arm.theta_dot();
+        [w[0], w[1], w[2]]
+    }
+
+    fn add_handle_mass(&mut self, mass_kg: f64) {
+        self.arm.add_handle_mass(mass_kg);
+    }
+
+    fn wrist_point(&self) -> Point3<f64> {
+        self.arm.handle().0
+    }
+
+    fn wrist_velocity(&self) -> Vector3<f64> {
+        self.arm.handle().1
+    }
+
+    fn step_with(
+        &mut self,
+        model: &ArmModel,
+        _chain: &[usize; 7],
+        tau: Option<&[f64; 6]>,
+        _wanted: &[bool; 6],
+        handle_force: &Vector3<f64>,
+    ) {
+        self.arm.set_torques(tau.unwrap_or(&[0.0; 6]));
+        self.arm.set_handle_force(handle_force);
+        super::Mechanism::step(self);
+        self.sync_bodies(model);
+    }
+}
+
+/// The arm behind the seam, whichever backend integrates it.
+impl super::Mechanism for MasterWorld {
+    fn backend(&self) -> Backend {
+        self.mech.backend()
+    }
+
+    fn base_pose(&self) -> Isometry3<f64> {
+        MasterWorld::base_pose(self)
+    }
+
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.mech.link_pose(name)
+    }
+
+    fn watched(&self) -> Vec<super::Watched> {
+        self.mech.watched()
+    }
+
+    fn failure(&self) -> Option<&str> {
+        self.mech.failure()
+    }
+
+    fn loop_error(&self) -> f64 {
+        self.mech.loop_error()
+    }
+
+    fn step(&mut self) {
+        MasterWorld::step(self)
     }
 }

@@ -546,6 +546,54 @@ pub fn body_point(
     Point3::from(vec_to_na(p))
 }
 
+/// A body as the divergence guard watches it after each step: where it is and how fast it
+/// moves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Watched {
+    /// The body's name (its first link by name).
+    pub name: String,
+    /// Its position (m, world).
+    pub position: nalgebra::Vector3<f64>,
+    /// Its linear velocity (m/s).
+    pub linvel: nalgebra::Vector3<f64>,
+    /// Its angular velocity (rad/s).
+    pub angvel: nalgebra::Vector3<f64>,
+}
+
+impl Watched {
+    /// The state of rapier body `body`, named `name`.
+    pub fn of(name: &str, body: &RigidBody) -> Watched {
+        Watched {
+            name: name.to_string(),
+            position: vec_to_na(body.translation()),
+            linvel: vec_to_na(body.linvel()),
+            angvel: vec_to_na(body.angvel()),
+        }
+    }
+}
+
+/// What every mechanism offers, whichever backend integrates it and whichever robot it is (the
+/// seam between the plant and the solvers): the guard and the observers read the mechanism
+/// through it, never a solver's bodies. Each robot's own surface (forces in, joint readings)
+/// extends it: [`handheld::HandheldMechanism`], and [`master::MasterWorld`] for the arm.
+pub trait Mechanism {
+    /// Which backend integrates it.
+    fn backend(&self) -> Backend;
+    /// Pose of the robot's base in the world.
+    fn base_pose(&self) -> Isometry3<f64>;
+    /// The frame of link `name` in the world, if the robot has that link.
+    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>>;
+    /// The bodies the divergence guard watches, in a fixed order.
+    fn watched(&self) -> Vec<Watched>;
+    /// Why the solver could not take the last step (a singular configuration, a non-finite
+    /// state), if it could not.
+    fn failure(&self) -> Option<&str>;
+    /// Largest loop-closure error (m).
+    fn loop_error(&self) -> f64;
+    /// Advances the mechanism by one physics step.
+    fn step(&mut self);
+}
+
 /// A rapier world that can be copied (a repetition's snapshot): its bodies, colliders, joints,
 /// islands, broad and narrow phases and CCD state are cloned; its two pipelines are made anew,
 /// since they hold workspace data only (rapier's own note on `PhysicsPipeline`), and a new one
