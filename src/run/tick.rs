@@ -71,7 +71,7 @@ impl Guard {
         for ((prefix, m), starts) in mechanisms.iter().zip(&self.starts) {
             let Some(m) = m else { continue };
             for (w, start) in m.watched().iter().zip(starts) {
-                let (name, v, a) = (&w.name, &w.linvel, &w.angvel);
+                let (name, v, a) = (w.name, &w.linvel, &w.angvel);
                 if !(v.iter().all(|x| x.is_finite()) && a.iter().all(|x| x.is_finite())) {
                     return Some(format!(
                         "{prefix}body '{name}' has a non-finite velocity: linear ({}, {}, {}) m/s, \

@@ -529,7 +529,7 @@ impl Mechanism for RapierHandheld {
         self.robot.link_pose(&self.physics.0.bodies, name)
     }
 
-    fn watched(&self) -> Vec<Watched> {
+    fn watched(&self) -> Vec<Watched<'_>> {
         self.watch
             .iter()
             .map(|(name, b)| Watched::of(name, &self.physics.0.bodies[*b]))
@@ -810,9 +810,9 @@ impl Mechanism for ReducedHandheld {
 
     /// The base alone: the chain is finite or has failed ([`Mechanism::failure`]), and the
     /// rest of it is within the mechanism's reach of its base.
-    fn watched(&self) -> Vec<Watched> {
+    fn watched(&self) -> Vec<Watched<'_>> {
         vec![Watched {
-            name: "base".into(),
+            name: "base",
             position: self.chain.base_pose().translation.vector,
             linvel: self.chain.base_velocity(),
             angvel: Vector3::zeros(),

@@ -626,7 +626,7 @@ impl ArmBodies {
         self.robot.link_pose(&self.physics.0.bodies, name)
     }
 
-    fn watched(&self) -> Vec<super::Watched> {
+    fn watched(&self) -> Vec<super::Watched<'_>> {
         self.watch
             .iter()
             .map(|(name, b)| super::Watched::of(name, &self.physics.0.bodies[*b]))
@@ -654,7 +654,7 @@ impl super::Mechanism for RapierMaster {
         self.bodies.link_pose(name)
     }
 
-    fn watched(&self) -> Vec<super::Watched> {
+    fn watched(&self) -> Vec<super::Watched<'_>> {
         self.bodies.watched()
     }
 
@@ -871,7 +871,7 @@ impl super::Mechanism for ReducedMaster {
         self.mirror.link_pose(name)
     }
 
-    fn watched(&self) -> Vec<super::Watched> {
+    fn watched(&self) -> Vec<super::Watched<'_>> {
         self.mirror.watched()
     }
 
@@ -997,7 +997,7 @@ impl super::Mechanism for MasterWorld {
         self.mech.link_pose(name)
     }
 
-    fn watched(&self) -> Vec<super::Watched> {
+    fn watched(&self) -> Vec<super::Watched<'_>> {
         self.mech.watched()
     }
 

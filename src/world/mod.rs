@@ -548,10 +548,10 @@ pub fn body_point(
 
 /// A body as the divergence guard watches it after each step: where it is and how fast it
 /// moves.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Watched {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Watched<'a> {
     /// The body's name (its first link by name).
-    pub name: String,
+    pub name: &'a str,
     /// Its position (m, world).
     pub position: nalgebra::Vector3<f64>,
     /// Its linear velocity (m/s).
@@ -560,11 +560,11 @@ pub struct Watched {
     pub angvel: nalgebra::Vector3<f64>,
 }
 
-impl Watched {
+impl<'a> Watched<'a> {
     /// The state of rapier body `body`, named `name`.
-    pub fn of(name: &str, body: &RigidBody) -> Watched {
+    pub fn of(name: &'a str, body: &RigidBody) -> Watched<'a> {
         Watched {
-            name: name.to_string(),
+            name,
             position: vec_to_na(body.translation()),
             linvel: vec_to_na(body.linvel()),
             angvel: vec_to_na(body.angvel()),
@@ -584,7 +584,7 @@ pub trait Mechanism {
     /// The frame of link `name` in the world, if the robot has that link.
     fn link_pose(&self, name: &str) -> Option<Isometry3<f64>>;
     /// The bodies the divergence guard watches, in a fixed order.
-    fn watched(&self) -> Vec<Watched>;
+    fn watched(&self) -> Vec<Watched<'_>>;
     /// Why the solver could not take the last step (a singular configuration, a non-finite
     /// state), if it could not.
     fn failure(&self) -> Option<&str>;
