@@ -102,8 +102,14 @@ struct ArmBodies {
 
 /// What [`MasterWorld`] asks of the mechanism that integrates the arm, whichever backend it is
 /// (`model` and `chain` are the world's, shared by both).
-trait MasterMechanism: super::Mechanism + Send {
+trait MasterMechanism: Send {
     fn clone_box(&self) -> Box<dyn MasterMechanism>;
+    /// Which backend it is.
+    fn backend(&self) -> Backend;
+    /// Why the solver could not take the last step, if it could not.
+    fn failure(&self) -> Option<&str> {
+        None
+    }
     /// The arm's rapier bodies (the mechanism's own, or the mirror that follows it).
     fn bodies(&self) -> &ArmBodies;
     /// The arm in its own coordinates, when it is.
@@ -527,7 +533,7 @@ impl MasterWorld {
 
     /// Largest loop-closure error (m).
     pub fn loop_error(&self) -> f64 {
-        self.mech.loop_error()
+        self.mech.bodies().loop_error()
     }
 
     /// Places the arm at the active joint angles `theta` (θ1, θ2, θ3, θ5, θ6, θ7; rad), every
@@ -638,43 +644,13 @@ impl ArmBodies {
     }
 }
 
-impl super::Mechanism for RapierMaster {
-    fn backend(&self) -> Backend {
-        Backend::Rapier
-    }
-
-    fn base_pose(&self) -> Isometry3<f64> {
-        let root = self.bodies.robot.links.get("base").copied();
-        root.map_or_else(Isometry3::identity, |b| {
-            pose_to_na(self.bodies.physics.0.bodies[b].position())
-        })
-    }
-
-    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
-        self.bodies.link_pose(name)
-    }
-
-    fn watched(&self) -> Vec<super::Watched<'_>> {
-        self.bodies.watched()
-    }
-
-    fn failure(&self) -> Option<&str> {
-        None
-    }
-
-    fn loop_error(&self) -> f64 {
-        self.bodies.loop_error()
-    }
-
-    /// A step without torques or forces (the world's own [`MasterWorld::step`] applies them).
-    fn step(&mut self) {
-        self.bodies.physics.0.step();
-    }
-}
-
 impl MasterMechanism for RapierMaster {
     fn clone_box(&self) -> Box<dyn MasterMechanism> {
         Box::new(self.clone())
+    }
+
+    fn backend(&self) -> Backend {
+        Backend::Rapier
     }
 
     fn bodies(&self) -> &ArmBodies {
@@ -855,50 +831,17 @@ impl ReducedMaster {
     }
 }
 
-impl super::Mechanism for ReducedMaster {
+impl MasterMechanism for ReducedMaster {
+    fn clone_box(&self) -> Box<dyn MasterMechanism> {
+        Box::new(self.clone())
+    }
+
     fn backend(&self) -> Backend {
         Backend::Reduced
     }
 
-    fn base_pose(&self) -> Isometry3<f64> {
-        let root = self.mirror.robot.links.get("base").copied();
-        root.map_or_else(Isometry3::identity, |b| {
-            pose_to_na(self.mirror.physics.0.bodies[b].position())
-        })
-    }
-
-    fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
-        self.mirror.link_pose(name)
-    }
-
-    fn watched(&self) -> Vec<super::Watched<'_>> {
-        self.mirror.watched()
-    }
-
     fn failure(&self) -> Option<&str> {
         self.failure.as_deref()
-    }
-
-    /// Measured on the bodies that follow the arm (its couplings hold exactly; the bodies' f32
-    /// poses are what a loop check can see).
-    fn loop_error(&self) -> f64 {
-        self.mirror.loop_error()
-    }
-
-    /// A step without torques or forces (the world's own [`MasterWorld::step`] applies them);
-    /// the bodies are not moved (the world's step does that).
-    fn step(&mut self) {
-        if self.failure.is_none() {
-            if let Err(e) = self.arm.step() {
-                self.failure = Some(e);
-            }
-        }
-    }
-}
-
-impl MasterMechanism for ReducedMaster {
-    fn clone_box(&self) -> Box<dyn MasterMechanism> {
-        Box::new(self.clone())
     }
 
     fn bodies(&self) -> &ArmBodies {
@@ -978,7 +921,11 @@ impl MasterMechanism for ReducedMaster {
     ) {
         self.arm.set_torques(tau.unwrap_or(&[0.0; 6]));
         self.arm.set_handle_force(handle_force);
-        super::Mechanism::step(self);
+        if self.failure.is_none() {
+            if let Err(e) = self.arm.step() {
+                self.failure = Some(e);
+            }
+        }
         self.sync_bodies(model);
     }
 }
@@ -994,19 +941,21 @@ impl super::Mechanism for MasterWorld {
     }
 
     fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
-        self.mech.link_pose(name)
+        self.mech.bodies().link_pose(name)
     }
 
     fn watched(&self) -> Vec<super::Watched<'_>> {
-        self.mech.watched()
+        self.mech.bodies().watched()
     }
 
     fn failure(&self) -> Option<&str> {
         self.mech.failure()
     }
 
+    /// Measured on the rapier bodies, the mechanism's own or those that follow the arm (its
+    /// couplings hold exactly; the bodies' f32 poses are what a loop check can see).
     fn loop_error(&self) -> f64 {
-        self.mech.loop_error()
+        self.mech.bodies().loop_error()
     }
 
     fn step(&mut self) {
