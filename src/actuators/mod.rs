@@ -1,4 +1,4 @@
-//! The actuators between the controller's commands and the rapier bodies, each a model with
+//! The actuators between the controller's commands and the mechanisms, each a model with
 //! the figures it is built from:
 //!
 //! * [`slider`]: the handheld robot's slider drives (maxon EC 13 + 19:1 planetary + 1 mm ball
@@ -9,8 +9,8 @@
 //! * [`capstan`]: the master arm's capstan cable drives of J1–J3 (motor rotor, cable spring,
 //!   friction, motor-side encoder).
 //!
-//! The plant applies what they output to the rapier worlds (`world`); none of them reads the
-//! worlds itself.
+//! The plant applies what they output to the mechanisms (`world`, whichever backend integrates
+//! them); none of them reads the mechanisms itself.
 
 pub mod capstan;
 pub mod servo;

@@ -1,5 +1,5 @@
-//! The plant of one repetition: the rapier worlds (the handheld robot, and in a teleoperated run
-//! the master arm), their actuators (slider drives and position loops, capstans), the bone and
+//! The plant of one repetition: the mechanisms (the handheld robot, and in a teleoperated run
+//! the master arm, each behind `world::Mechanism`), their actuators (slider drives and position loops, capstans), the bone and
 //! the cutting model. It is the only part that holds the simulation's true state.
 
 use crate::actuators::capstan::Capstan;

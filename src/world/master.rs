@@ -1,8 +1,9 @@
-//! The master arm M in a rapier world: the URDF tree as one multibody (reduced coordinates, so
-//! the tree joints hold exactly), its double parallelogram closed by impulse joints (so
-//! θ₄ = −θ₂ − θ₃ holds mechanically, not by a software coupling: j4 is a free multibody DOF),
-//! the active joints driven by position motors, and the motors' gravity compensation (docs/references.md §5:
-//! "all motors give gravity compensation") computed from the model's masses.
+//! The master arm M. With the rapier backend (`RapierMaster`): the URDF tree as one multibody
+//! (reduced coordinates, so the tree joints hold exactly), its double parallelogram closed by
+//! impulse joints (so θ₄ = −θ₂ − θ₃ holds mechanically, not by a software coupling: j4 is a free
+//! multibody DOF), the active joints driven by position motors, and the motors' gravity
+//! compensation (docs/references.md §5: "all motors give gravity compensation") computed from
+//! the model's masses.
 //!
 //! Accuracy (`tests/master_world.rs`: random configurations in Table 1's ranges, gravity on,
 //! [`MasterWorld::solver_settings`]; bounds 0.01 mm, 1 mrad, 0.01 mm): the wrist point agrees
@@ -16,11 +17,12 @@
 //! change it): 0.06 mm at the wrist point with 4 × 4, 0.012 mm with 16 × 4, and growing as
 //! 1 / sin² of the distance to a dead point (0.6 mm at 3° with 16 × 4).
 //!
-//! With [`Backend::Reduced`] (`[master] solver = "reduced"`) the arm is integrated in its own
-//! six active coordinates instead ([`super::reduced_arm::ReducedArm`]): the couplings hold
-//! exactly, the same motors and cable springs act on the same joints, and the rapier bodies
-//! only follow it (for the recording, the guard and the loop check). At equal sub-steps the
-//! two move the wrist point the same way within 0.2 % of a 55 mm move (tests/reduced_master.rs).
+//! With [`Backend::Reduced`] (`[master] solver = "reduced"`, the default; `ReducedMaster`) the
+//! arm is integrated in its own six active coordinates instead
+//! ([`super::reduced_arm::ReducedArm`]): the couplings hold exactly, the same motors and cable
+//! springs act on the same joints, and the rapier bodies only follow it (for the recording, the
+//! guard and the loop check). At equal sub-steps the two move the wrist point the same way
+//! within 0.2 % of a 55 mm move (tests/reduced_master.rs).
 
 use super::reduced_arm::{ArmJoint, ArmLink, Drive, ReducedArm};
 use super::{load_parsed, new_world, Backend, LoadedRobot, SolverSettings, TreeJoints, Urdf};
