@@ -9,7 +9,14 @@
 //! "dominates the unassisted 1.38 mm error" (docs/references.md §6). Every other operator figure keeps its
 //! literature value. The mean errors scale nearly linearly with the drift RMS, so a fixed-point
 //! iteration σ ← σ · target / measured converges in a few rounds. The fit uses its own seeds,
-//! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it.
+//! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it:
+//! the same seeds in every round (common random numbers, so that a round's change is the drift's
+//! and not the seeds'), [`DEFAULT_REPEATS`] of them by default.
+//!
+//! Its precision: each mean error measured over n seeds has the standard error sd/√n; since the
+//! mean errors scale nearly linearly with the drift RMS that drives them (horizontal with Y_s,
+//! depth with Z_s), a fitted drift's standard error is the drift times its error's relative
+//! standard error ([`Calibration::drift_rms_se_m`]).
 
 use crate::compile::LoadedScenario;
 use crate::output::UserError;
@@ -26,6 +33,10 @@ pub const PAPER_UNASSISTED_COMBINED_MM: f64 = 1.380;
 /// The paper's assisted figures are not in docs/references.md: the bench predicts them.
 /// First seed of the calibration runs (the scenarios use 1…5).
 pub const CALIBRATION_SEED: u64 = 1001;
+/// Seeds of a calibration by default (`calibrate --repeats`): at 20 seeds two seed sets' fits
+/// differed by 2.7 standard errors in the horizontal error; at 100 the mean errors' standard
+/// errors are about 0.03 mm (depth) and 0.05 mm (horizontal).
+pub const DEFAULT_REPEATS: u32 = 100;
 
 /// One calibration round.
 #[derive(Clone, Debug, Serialize)]
@@ -38,6 +49,10 @@ pub struct Round {
     pub horizontal_mm: f64,
     /// Mean combined error measured (mm).
     pub combined_mm: f64,
+    /// Standard errors (mm) of the mean depth and horizontal errors: sd / √n over the seeds.
+    pub depth_se_mm: f64,
+    /// See [`Round::depth_se_mm`].
+    pub horizontal_se_mm: f64,
 }
 
 /// The fit.
@@ -47,6 +62,9 @@ pub struct Calibration {
     pub rounds: Vec<Round>,
     /// The fitted drift RMS (m), the whole `drift_rms_m` vector (X_s kept as given).
     pub drift_rms_m: [f64; 3],
+    /// Standard errors (m) of the fitted drift RMS: each drift times the relative standard
+    /// error of the mean error it drives, in the last round (0 for X_s, not fitted).
+    pub drift_rms_se_m: [f64; 3],
     /// Repetitions per round and their first seed.
     pub repeats: u32,
     /// First seed.
@@ -78,11 +96,14 @@ pub fn calibrate(
             Some(t) => (t.depth_mm, t.horizontal_mm, t.combined_mm),
             None => (r.depth_mm, r.horizontal_mm, r.combined_mm),
         };
+        let n = (r.runs.len() as f64).max(1.0);
         let round = Round {
             drift_rms_mm: [d[1] * 1e3, d[2] * 1e3],
             depth_mm: depth.mean,
             horizontal_mm: horizontal.mean,
             combined_mm: combined.mean,
+            depth_se_mm: depth.sd / n.sqrt(),
+            horizontal_se_mm: horizontal.sd / n.sqrt(),
         };
         if let Some(bar) = opts.progress {
             bar.println(format!(
@@ -106,9 +127,17 @@ pub fn calibrate(
     // The last round's parameters are the ones measured; report those, not the next guess.
     let last = out.last().map(|r| r.drift_rms_mm).unwrap_or([0.0; 2]);
     let x = s.scenario.operator.drift_rms_m[0];
+    let relative = |se: f64, mean: f64| if mean > 0.0 { se / mean } else { 0.0 };
+    let se = out.last().map_or([0.0; 2], |r| {
+        [
+            last[0] * 1e-3 * relative(r.horizontal_se_mm, r.horizontal_mm),
+            last[1] * 1e-3 * relative(r.depth_se_mm, r.depth_mm),
+        ]
+    });
     Ok(Calibration {
         rounds: out,
         drift_rms_m: [x, last[0] * 1e-3, last[1] * 1e-3],
+        drift_rms_se_m: [0.0, se[0], se[1]],
         repeats,
         seed: CALIBRATION_SEED,
     })
@@ -153,6 +182,7 @@ mod tests {
         let c = Calibration {
             rounds: vec![],
             drift_rms_m: [0.0008, 0.0018, 0.0012],
+            drift_rms_se_m: [0.0; 3],
             repeats: 5,
             seed: 1,
         };

@@ -1081,8 +1081,9 @@ struct CalibrateArgs {
     /// Fixed-point rounds.
     #[arg(long, default_value_t = 4)]
     rounds: usize,
-    /// Repetitions per round (seeds from 1001, disjoint from the scenarios').
-    #[arg(long, default_value_t = 10)]
+    /// Repetitions per round: the same seeds every round, from 1001 (disjoint from the
+    /// scenarios').
+    #[arg(long, default_value_t = crate::calibrate::DEFAULT_REPEATS)]
     repeats: u32,
     /// Write the fitted [operator] block into these scenario files.
     #[arg(long, num_args = 1..)]
@@ -1140,14 +1141,24 @@ fn run_calibrate(a: &CalibrateArgs) -> Result<(), UserError> {
     );
     for r in &c.rounds {
         crate::outln!(
-            "  drift RMS y {:.3} mm, z {:.3} mm → depth {:.3}, horizontal {:.3}, combined {:.3} mm",
+            "  drift RMS y {:.3} mm, z {:.3} mm → depth {:.3} ± {:.3}, horizontal {:.3} ± {:.3}, combined {:.3} mm (± one standard error)",
             r.drift_rms_mm[0],
             r.drift_rms_mm[1],
             r.depth_mm,
+            r.depth_se_mm,
             r.horizontal_mm,
+            r.horizontal_se_mm,
             r.combined_mm
         );
     }
+    crate::outln!(
+        "fitted drift RMS: y {:.3} ± {:.3} mm, z {:.3} ± {:.3} mm (± one standard error; x {:.3} mm, not fitted)",
+        c.drift_rms_m[1] * 1e3,
+        c.drift_rms_se_m[1] * 1e3,
+        c.drift_rms_m[2] * 1e3,
+        c.drift_rms_se_m[2] * 1e3,
+        c.drift_rms_m[0] * 1e3
+    );
     crate::out!("{block}");
     for (f, _) in &targets {
         crate::outln!("wrote the block into {}", f.display());
