@@ -199,16 +199,18 @@ fn rendered_torque_never_exceeds_the_motor_limits() {
 /// A haptic loop far beyond the stability margin (K = 80 000 N/m, no damping: the loop's lags
 /// of a few ms eat the hand's damping many times over) limit-cycles against the torque limits
 /// until the arm runs past its joint ranges (or, with rapier's multibody, comes apart in the
-/// solver): every run must stop there and say so, in its metrics and in the table. (The shipped scenarios never trip it: see the runs above.) At
-/// 20 000 N/m the loop saturates all the time but, since the cutting force no longer bursts
-/// (issue 13), nothing kicks the arm hard enough to come apart within the 6 s.
+/// solver): every run must stop there and say so, in its metrics and in the table. (The shipped
+/// scenarios never trip it: see the runs above.) With the operator calibrated on 100 seeds
+/// (a smaller drift) seed 2 runs away at 6.46 s, seeds 1 and 3 at 2.8 and 3.5 s: hence 10 s. At
+/// 20 000 N/m the loop saturates all the time but, since the cutting force no longer bursts,
+/// nothing kicks the arm hard enough to come apart.
 #[test]
 fn an_unstable_haptic_loop_is_detected_and_reported() {
     // The ideal world: a unit as built or a trial's operator may set the loop off already in
     // the positioning phase, before the measured pass this test times.
     let mut s = load("teleop_haptic.toml");
     s.scenario.world = surgbench::sources::WorldKind::Ideal;
-    s.scenario.duration_s = 6.0;
+    s.scenario.duration_s = 10.0;
     s.scenario.repeats = 3;
     let t = s.scenario.teleop.as_mut().unwrap();
     t.fixture_stiffness_n_m = 80_000.0;
@@ -223,7 +225,7 @@ fn an_unstable_haptic_loop_is_detected_and_reported() {
             m.haptic_saturated_fraction * 100.0
         );
         let at = m.unstable_at_s.expect("the run stops as unstable");
-        assert!(at < 6.0);
+        assert!(at < 10.0);
         assert_eq!(x.steps as f64, (at * 1000.0).round() - 1.0, "{at}");
         assert!(m.haptic_saturated_fraction > 0.5, "{m:?}");
     }
