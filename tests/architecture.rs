@@ -307,34 +307,12 @@ fn the_controller_crate_graph_reads_its_sources() {
     }
 }
 
-#[test]
-fn the_scenario_schema_imports_no_physics() {
-    let g = graph();
-    // Everything `scenario` reaches, transitively.
-    let mut seen = BTreeSet::new();
-    let mut todo = vec!["scenario".to_string()];
-    while let Some(n) = todo.pop() {
-        if seen.insert(n.clone()) {
-            todo.extend(g.get(&n).into_iter().flatten().cloned());
-        }
-    }
-    for banned in ["world", "models", "bone", "mesh"] {
-        let hit: Vec<&String> = seen
-            .iter()
-            .filter(|m| *m == banned || m.starts_with(&format!("{banned}::")))
-            .collect();
-        assert!(hit.is_empty(), "scenario reaches {hit:?}");
-    }
-}
-
-#[test]
-fn the_run_loop_depends_on_neither_the_recorder_nor_the_cli() {
-    let g = graph();
-    // Everything `run` reaches, transitively.
+/// Every module that `root` or one of its submodules reaches, transitively.
+fn reached(g: &BTreeMap<String, BTreeSet<String>>, root: &str) -> BTreeSet<String> {
     let mut seen = BTreeSet::new();
     let mut todo: Vec<String> = g
         .keys()
-        .filter(|k| *k == "run" || k.starts_with("run::"))
+        .filter(|k| *k == root || k.starts_with(&format!("{root}::")))
         .cloned()
         .collect();
     while let Some(n) = todo.pop() {
@@ -342,11 +320,31 @@ fn the_run_loop_depends_on_neither_the_recorder_nor_the_cli() {
             todo.extend(g.get(&n).into_iter().flatten().cloned());
         }
     }
+    seen
+}
+
+/// The modules of `seen` that are `banned` or inside it.
+fn inside<'a>(seen: &'a BTreeSet<String>, banned: &str) -> Vec<&'a String> {
+    seen.iter()
+        .filter(|m| *m == banned || m.starts_with(&format!("{banned}::")))
+        .collect()
+}
+
+#[test]
+fn the_scenario_schema_imports_no_physics() {
+    let seen = reached(&graph(), "scenario");
+    assert!(seen.contains("validate"), "the walk reaches: {seen:?}");
+    for banned in ["world", "models", "bone", "mesh"] {
+        let hit = inside(&seen, banned);
+        assert!(hit.is_empty(), "scenario reaches {hit:?}");
+    }
+}
+
+#[test]
+fn the_run_loop_depends_on_neither_the_recorder_nor_the_cli() {
+    let seen = reached(&graph(), "run");
     for banned in ["record", "cli", "report", "calibrate"] {
-        let hit: Vec<&String> = seen
-            .iter()
-            .filter(|m| *m == banned || m.starts_with(&format!("{banned}::")))
-            .collect();
+        let hit = inside(&seen, banned);
         assert!(hit.is_empty(), "run reaches {hit:?}");
     }
 }
