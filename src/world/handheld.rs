@@ -494,12 +494,7 @@ impl RapierHandheld {
                 .pose(pose_to_glam(&Isometry3::identity()))
                 .build(),
         );
-        // One name per body (its first link by name), in name order.
-        let mut watch: Vec<(String, RigidBodyHandle)> =
-            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
-        watch.sort_by(|a, b| a.0.cmp(&b.0));
-        let mut seen = std::collections::HashSet::new();
-        watch.retain(|(_, b)| seen.insert(*b));
+        let watch = robot.bodies_by_name();
         Ok(RapierHandheld {
             physics: super::Physics(physics),
             robot,

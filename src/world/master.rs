@@ -376,12 +376,7 @@ impl MasterWorld {
                 ))
             }
         };
-        // One name per body (its first link by name), in name order.
-        let mut watch: Vec<(String, RigidBodyHandle)> =
-            robot.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
-        watch.sort_by(|a, b| a.0.cmp(&b.0));
-        let mut seen = std::collections::HashSet::new();
-        watch.retain(|(_, b)| seen.insert(*b));
+        let watch = robot.bodies_by_name();
         let bodies = ArmBodies {
             physics: super::Physics(physics),
             robot,

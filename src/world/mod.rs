@@ -127,6 +127,17 @@ impl LoadedRobot {
             .ok_or_else(|| UserError::input(format!("the URDF has no link '{name}'")))
     }
 
+    /// Every body once, named by its first link (by name), in name order (links merged into a
+    /// parent by a fixed joint share its body): the bodies the divergence guard watches.
+    pub fn bodies_by_name(&self) -> Vec<(String, RigidBodyHandle)> {
+        let mut v: Vec<(String, RigidBodyHandle)> =
+            self.links.iter().map(|(n, b)| (n.clone(), *b)).collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut seen = std::collections::HashSet::new();
+        v.retain(|(_, b)| seen.insert(*b));
+        v
+    }
+
     /// The frame of link `name` in the world.
     pub fn link_pose(&self, bodies: &RigidBodySet, name: &str) -> Option<Isometry3<f64>> {
         let b = self.links.get(name)?;
