@@ -110,14 +110,10 @@ fn diag() {
         let mut loop_imu: Vec<Option<controller::estimator::ImuSample>> = vec![];
         // A fresh estimator fed, frame by frame, what the law was fed: its estimate against
         // the law's.
-        let mut shadow = controller::fixture::Estimator::imu_fusion(
-            surgbench::run::control::estimator_params(&m),
-        );
+        let mut shadow = controller::fixture::Estimator::imu_fusion(m.parts.estimator);
         let mut shadow_diff: Vec<Vector3<f64>> = vec![];
         // Another fed the exact IMU samples of the frames' poses instead of the IMU's.
-        let mut exact = controller::fixture::Estimator::imu_fusion(
-            surgbench::run::control::estimator_params(&m),
-        );
+        let mut exact = controller::fixture::Estimator::imu_fusion(m.parts.estimator);
         let mut exact_err: Vec<Vector3<f64>> = vec![];
         let mut last3: Vec<nalgebra::Isometry3<f64>> = vec![];
         let r = run::run_observed(&m, seed, &RunOptions::default(), &mut |f: &Frame<'_>| {

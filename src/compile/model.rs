@@ -147,9 +147,8 @@ pub struct Parts {
     pub servo_kp_per_s: f64,
     /// See [`Parts::servo_kp_per_s`].
     pub servo_kd: f64,
-    /// The estimator laws' prediction horizon (s) and tremor cut-off (Hz; 0 = none).
-    pub horizon_s: f64,
-    /// See [`Parts::horizon_s`].
+    /// The estimator laws' tremor cut-off (Hz; 0 = none); their prediction horizon is
+    /// [`Parts::estimator`]'s `max_horizon_s`.
     pub tremor_cutoff_hz: f64,
     /// What the estimators assume of their sensors.
     pub estimator: controller::estimator::EstimatorParams,
@@ -326,7 +325,6 @@ impl Model {
             duration_s: sc.duration_s,
             servo_kp_per_s: servo.kp_per_s,
             servo_kd: servo.kd,
-            horizon_s: sc.controller.horizon_s,
             tremor_cutoff_hz: sc.controller.tremor_cutoff_hz,
             estimator: estimator_params(sc),
         };

@@ -6,7 +6,7 @@ use super::observe::Tick;
 use crate::compile::{Mode, Model};
 use crate::output::UserError;
 use crate::scenario::ControllerKind;
-use controller::estimator::{EstimatorParams, ImuSample};
+use controller::estimator::ImuSample;
 use controller::fixture::{
     Controller, Estimate, Estimator, Inputs, Locked, PlannedPath, ToolModel, TrackerMeasurement,
     VirtualFixture,
@@ -65,11 +65,6 @@ pub struct Commands {
     pub velocity_offset: Option<Vector3<f64>>,
 }
 
-/// What the estimators of `model`'s laws assume of their sensors (compiled with the model).
-pub fn estimator_params(model: &Model) -> EstimatorParams {
-    model.parts.estimator
-}
-
 /// The law in the loop.
 #[derive(Clone)]
 pub enum Control {
@@ -87,8 +82,8 @@ impl Control {
             unreachable!("a handheld law for a handheld model")
         };
         let (g, limits) = (&model.geometry, model.limits);
-        let est = estimator_params(model);
-        let horizon = model.parts.horizon_s;
+        let est = model.parts.estimator;
+        let horizon = est.max_horizon_s;
         let cutoff = model.parts.tremor_cutoff_hz;
         let law: Box<dyn Controller + Send> = match kind {
             ControllerKind::Locked => Box::new(Locked::new(g)),

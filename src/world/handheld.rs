@@ -229,11 +229,6 @@ impl HandheldWorld {
         self.mech.as_ref()
     }
 
-    /// Which backend integrates the mechanism.
-    pub fn backend(&self) -> Backend {
-        self.mech.backend()
-    }
-
     /// The frame of link `name` in the world, if the robot has that link.
     pub fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
         self.mech.link_pose(name)
@@ -512,10 +507,6 @@ impl RapierHandheld {
 }
 
 impl Mechanism for RapierHandheld {
-    fn backend(&self) -> Backend {
-        Backend::Rapier
-    }
-
     fn base_pose(&self) -> Isometry3<f64> {
         pose_to_na(self.physics.0.bodies[self.base].position())
     }
@@ -790,10 +781,6 @@ impl ReducedHandheld {
 }
 
 impl Mechanism for ReducedHandheld {
-    fn backend(&self) -> Backend {
-        Backend::Reduced
-    }
-
     fn base_pose(&self) -> Isometry3<f64> {
         self.chain.base_pose()
     }

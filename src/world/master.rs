@@ -106,8 +106,6 @@ struct ArmBodies {
 /// (`model` and `chain` are the world's, shared by both).
 trait MasterMechanism: Send {
     fn clone_box(&self) -> Box<dyn MasterMechanism>;
-    /// Which backend it is.
-    fn backend(&self) -> Backend;
     /// Why the solver could not take the last step, if it could not.
     fn failure(&self) -> Option<&str> {
         None
@@ -646,10 +644,6 @@ impl MasterMechanism for RapierMaster {
         Box::new(self.clone())
     }
 
-    fn backend(&self) -> Backend {
-        Backend::Rapier
-    }
-
     fn bodies(&self) -> &ArmBodies {
         &self.bodies
     }
@@ -833,10 +827,6 @@ impl MasterMechanism for ReducedMaster {
         Box::new(self.clone())
     }
 
-    fn backend(&self) -> Backend {
-        Backend::Reduced
-    }
-
     fn failure(&self) -> Option<&str> {
         self.failure.as_deref()
     }
@@ -929,10 +919,6 @@ impl MasterMechanism for ReducedMaster {
 
 /// The arm behind the seam, whichever backend integrates it.
 impl super::Mechanism for MasterWorld {
-    fn backend(&self) -> Backend {
-        self.mech.backend()
-    }
-
     fn base_pose(&self) -> Isometry3<f64> {
         MasterWorld::base_pose(self)
     }

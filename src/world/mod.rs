@@ -588,8 +588,6 @@ impl<'a> Watched<'a> {
 /// through it, never a solver's bodies. Each robot's own surface (forces in, joint readings)
 /// extends it: [`handheld::HandheldMechanism`], and [`master::MasterWorld`] for the arm.
 pub trait Mechanism {
-    /// Which backend integrates it.
-    fn backend(&self) -> Backend;
     /// Pose of the robot's base in the world.
     fn base_pose(&self) -> Isometry3<f64>;
     /// The frame of link `name` in the world, if the robot has that link.
