@@ -11,7 +11,7 @@ use surgbench::compile::LoadedScenario;
 use surgbench::experiment::{bench::Bench, calibration, positioning};
 use surgbench::run::{self, Model, RunOptions};
 use surgbench::sources::unit::{BuiltGeometry, Deviations};
-use surgbench::sources::{RegistrationSection, UnitSection, WorldKind};
+use surgbench::sources::{BuildClass, RegistrationSection, UnitSection, WorldKind};
 
 /// The assisted scenario in the ideal world, shortened: every source off, to switch one on.
 fn ideal(seconds: f64) -> LoadedScenario {
@@ -53,7 +53,7 @@ fn a_pure_homing_offset_moves_the_burr_by_that_offset_along_z() {
     let urdf = surgbench::models::cache::cached_unit_model(&b, "test-homing").unwrap();
     model.robot = surgbench::world::Urdf::load(&urdf).unwrap();
     let at = |m: &Model| {
-        let mut bench = Bench::new(m).unwrap();
+        let mut bench = Bench::new(m, 1).unwrap();
         bench.move_to(&q);
         bench.burr()
     };
@@ -70,12 +70,9 @@ fn a_unit_s_world_follows_its_own_kinematics_not_the_nominal_ones() {
     let mut s = ideal(1.0);
     s.scenario.unit = UnitSection {
         seed: 3,
-        tolerance_mm: 0.2,
-        axis_tolerance_mrad: 5.0,
-        homing_tolerance_mm: 0.2,
-        burr_tolerance_mm: 0.5,
-        ball_play_mm: 0.0,
-        tool_stiffness_n_per_mm: 0.0,
+        class: BuildClass::Iso2768M,
+        burr_tolerance_mm: Some(0.5),
+        ..UnitSection::default().ideal()
     };
     let model = Model::compile(&s).unwrap();
     let exact = Model::compile(&ideal(1.0)).unwrap();
@@ -85,7 +82,10 @@ fn a_unit_s_world_follows_its_own_kinematics_not_the_nominal_ones() {
         let p = Vector3::from(controller::handheld::PAPER_TARGET_CENTRE_M)
             + Vector3::new(x, y, z) * 1e-3;
         let q = controller::handheld::ik(&model.geometry, &p).unwrap();
-        let (mut b, mut e) = (Bench::new(&model).unwrap(), Bench::new(&exact).unwrap());
+        let (mut b, mut e) = (
+            Bench::new(&model, 1).unwrap(),
+            Bench::new(&exact, 1).unwrap(),
+        );
         let w = b.move_to(&q);
         let w_exact = e.move_to(&q);
         // The solver's own sag is the same in both worlds; what is left is the unit's geometry.
@@ -145,11 +145,7 @@ fn calibration_recovers_injected_parameters() {
     for i in 0..id.names.len() {
         let err = (id.identified[i] - id.truth[i]).abs();
         if id.names[i].starts_with('c') {
-            assert!(
-                err < 0.1 * u.tolerance_mm * 1e-3,
-                "{}: error {err}",
-                id.names[i]
-            );
+            assert!(err < 0.1 * 0.02e-3, "{}: error {err}", id.names[i]);
         }
         if calibration::is_identified(i) {
             assert!(
@@ -337,5 +333,175 @@ fn every_prior_names_a_scenario_key_and_its_default_lies_in_range() {
             );
         }
         assert!(p.at(0.0) >= p.lo * (1.0 - 1e-12) && p.at(0.999_999) <= p.hi * (1.0 + 1e-12));
+        if !p.choices.is_empty() {
+            // A choice prior: weights summing to 1, every choice one of the key's, the
+            // default among them, and each choice's quantile mapping back to it.
+            let surgbench::validate::Kind::Choice(allowed) = k.kind else {
+                panic!("{} has choices but is not a choice key", p.key)
+            };
+            let total: f64 = p.choices.iter().map(|(_, w)| w).sum();
+            assert!(
+                (total - 1.0).abs() < 1e-12,
+                "{}: weights sum to {total}",
+                p.key
+            );
+            for (c, _) in p.choices {
+                assert!(allowed.contains(c), "{}: {c}", p.key);
+                let u = p.quantile_of(&serde_json::Value::from(*c)).unwrap();
+                assert_eq!(p.choice_at(u), Some(*c));
+            }
+            assert!(
+                p.choices
+                    .iter()
+                    .any(|(c, _)| k.default == format!("\"{c}\"")),
+                "{}: default {} is not among the prior's choices",
+                p.key,
+                k.default
+            );
+        }
+    }
+}
+
+/// Where the burr of `model`'s unit settles (base frame, m) for the slider commands `path`,
+/// the last one measured, after homing stream `homing`.
+fn settle(model: &Model, homing: u64, path: &[Vector3<f64>]) -> Vector3<f64> {
+    let mut bench = Bench::new(model, homing).unwrap();
+    let mut p = Vector3::zeros();
+    for q in path {
+        p = bench.move_to(q);
+    }
+    p
+}
+
+/// The ideal model with `unit` changed as `f` says (the drive train is the unit's).
+fn ideal_with(f: impl FnOnce(&mut UnitSection)) -> Model {
+    let mut m = Model::compile(&ideal(1.0)).unwrap();
+    f(&mut m.parts.unit);
+    m
+}
+
+#[test]
+fn a_tilted_tool_moves_the_burr_by_e_times_the_tilt() {
+    let g = HandheldGeometry::paper_optimum();
+    let mut dev = Deviations::zero();
+    // 2 mrad about y: the burr, e ≈ 117 mm below the clamp, moves by +e·2 mrad in x.
+    dev.mount_tilt = [0.0, 2e-3];
+    let b = BuiltGeometry { nominal: g, dev };
+    let nominal = Model::compile(&ideal(1.0)).unwrap();
+    let mut model = nominal.clone();
+    let urdf = surgbench::models::cache::cached_unit_model(&b, "test-mount-tilt").unwrap();
+    model.robot = surgbench::world::Urdf::load(&urdf).unwrap();
+    let q = home_q(&g);
+    let d = settle(&model, 1, &[q]) - settle(&nominal, 1, &[q]);
+    let expected = Vector3::new(g.e_m * 2e-3, 0.0, 0.0);
+    assert!(expected.x > 0.2e-3, "{expected}");
+    assert!(
+        (d - expected).norm() < 1e-6,
+        "the burr moved by {d} for a 2 mrad tilt (expected {expected})"
+    );
+}
+
+#[test]
+fn the_tolerance_class_scales_the_positioning_error() {
+    // Twelve units of each class, measured as the paper did (nominal IK, CMM).
+    let median_mean_ap = |class: BuildClass| {
+        let mut v: Vec<f64> = (1..=12)
+            .map(|seed| {
+                let mut s = common::load("paper_assisted.toml");
+                s.scenario.unit.class = class;
+                s.scenario.unit.seed = seed;
+                let m = Model::compile(&s).unwrap();
+                positioning::run_unit(&m, &m.kinematics, positioning::CMM_SD_MM, 1)
+                    .unwrap()
+                    .summary
+                    .mean_ap_mm
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        0.5 * (v[5] + v[6])
+    };
+    let (p, f, m) = (
+        median_mean_ap(BuildClass::Precision),
+        median_mean_ap(BuildClass::Iso2768F),
+        median_mean_ap(BuildClass::Iso2768M),
+    );
+    // Medium's bands are twice fine's but for the burr's seating (the same ±0.1 mm in every
+    // class): the ratio lies a little below 2. Fine's are 5–8 times precision's. Measured at
+    // the commit that added the classes: 0.067, 0.383, 0.783 mm over 20 units.
+    assert!((1.5..2.2).contains(&(m / f)), "medium/fine = {m}/{f}");
+    assert!(f / p > 3.0, "fine/precision = {f}/{p}");
+    assert!(m < 2.0 && p > 0.01, "{p} {f} {m}");
+}
+
+#[test]
+fn a_lead_error_scales_the_slider_travel() {
+    let g = HandheldGeometry::paper_optimum();
+    let exact = ideal_with(|_| {});
+    let c7 = ideal_with(|u| u.screw_class = surgbench::sources::ScrewClass::C7);
+    let eps = surgbench::sources::unit::lead_errors(&c7.parts.unit);
+    assert!(eps.iter().all(|e| e.abs() <= 50e-6 / 0.3));
+    assert!(eps.iter().any(|e| e.abs() > 10e-6 / 0.3), "{eps:?}");
+    // Every slider from 2 mm to 22 mm: the burr rises by the mean of the (1 + ε_i) · 20 mm
+    // (the lateral part of unequal slider moves is second order here).
+    let (lo, hi) = (Vector3::repeat(2e-3), Vector3::repeat(22e-3));
+    let rise = |m: &Model| settle(m, 1, &[hi]).z - settle(m, 1, &[lo]).z;
+    let extra = rise(&c7) - rise(&exact);
+    let expected = eps.iter().sum::<f64>() / 3.0 * 20e-3;
+    assert!(
+        (extra - expected).abs() < 0.3e-6,
+        "the lead errors {eps:?} added {extra} m to a 20 mm rise (expected {expected})"
+    );
+    let _ = g;
+}
+
+#[test]
+fn lost_motion_puts_the_burr_h_apart_between_moving_up_and_moving_down() {
+    let h = 0.02e-3;
+    let g = HandheldGeometry::paper_optimum();
+    let q = home_q(&g);
+    // The burr's z less the z the encoders' FK gives, mid-way through a move up and a move
+    // down past home (each 4 mm, caught 0.1 s in, at the drives' full speed).
+    let lag = |m: &Model, from: f64| {
+        let mut b = Bench::new(m, 1).unwrap();
+        b.move_to(&(q + Vector3::repeat(from)));
+        b.hold(&(q - Vector3::repeat(from)), 0.1);
+        b.burr().z - controller::handheld::fk(&g, &b.encoders()).unwrap().z
+    };
+    let exact = ideal_with(|_| {});
+    let play = ideal_with(|u| u.screw_play_mm = h * 1e3);
+    let down = lag(&play, 2e-3) - lag(&exact, 2e-3);
+    let up = lag(&play, -2e-3) - lag(&exact, -2e-3);
+    // Moving up the motors push from below, the sliders h/2 behind them; moving down from
+    // above, h/2 ahead.
+    assert!(
+        (down - up - h).abs() < 1e-6,
+        "down {down}, up {up}: {} apart for {h} m of lost motion",
+        down - up
+    );
+    // At rest the position loop's steady effort against the weight closes every gap on the
+    // weight's side, whichever way the slider came: no lost motion in a settled, one-sided
+    // load (the tool-down positioning experiment's).
+    let rest = |m: &Model, from: f64| settle(m, 1, &[q + Vector3::repeat(from), q]).z;
+    let d = rest(&play, 2e-3) - rest(&play, -2e-3);
+    assert!(d.abs() < 0.5e-6, "settled from above − from below = {d}");
+}
+
+#[test]
+fn a_homing_moves_the_burr_by_the_zeros_it_leaves() {
+    let g = HandheldGeometry::paper_optimum();
+    let m = ideal_with(|u| u.homing_repeatability_mm = 0.05);
+    let exact = ideal_with(|_| {});
+    let q = home_q(&g);
+    for homing in [1, 2] {
+        let z = surgbench::sources::unit::homing_offsets(&m.parts.unit, homing);
+        assert!(z.iter().all(|x| x.abs() <= 0.05e-3));
+        let d = settle(&m, homing, &[q]) - settle(&exact, homing, &[q]);
+        let expected = controller::handheld::fk(&g, &(q + Vector3::from(z))).unwrap()
+            - controller::handheld::fk(&g, &q).unwrap();
+        assert!(expected.norm() > 5e-6, "{expected}");
+        assert!(
+            (d - expected).norm() < 0.5e-6,
+            "homing {homing}: the burr moved by {d} (expected {expected} from zeros {z:?})"
+        );
     }
 }

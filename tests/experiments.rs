@@ -160,7 +160,14 @@ fn predict_is_reproducible_for_a_seed() {
         assert!(lo <= mid && mid <= hi && lo > 0.0, "{k}: {}", v[k]);
     }
     assert!(v["trial_sd_combined_mm"].as_f64().unwrap() > 0.0);
-    assert_eq!(v["sensitivity"].as_array().unwrap().len(), 14);
+    let sens = v["sensitivity"].as_array().unwrap();
+    assert_eq!(sens.len(), surgbench::sources::PRIORS.len());
+    // The class is sampled as a choice: its weights are in the table.
+    let class = sens
+        .iter()
+        .find(|x| x["parameter"] == "unit.class")
+        .unwrap();
+    assert_eq!(class["choices"].as_array().unwrap().len(), 3, "{class}");
     // The generated sweep is a sweep file.
     assert!(dir.join("a/predict.toml").is_file());
     std::fs::remove_dir_all(&dir).unwrap();

@@ -276,16 +276,17 @@ fn locked_in_the_safety_scenario(imu: bool) -> LoadedScenario {
 
 #[test]
 fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() {
-    // Seed 9 of the safety scenario: the hand's drift and tremor take the held burr through
+    // Seed 4 of the safety scenario: the hand's drift and tremor take the held burr through
     // the boundary; a guard that sees the hand only at the tracker's 20 Hz lets it through (its
     // view is up to a millimetre late), one that also fuses the IMU lifts it in time. (Of seeds
-    // 1–40, the tracker-only guard let 10 through, 0.03–0.58 mm deep; with the IMU, none.)
-    let (_, tracker_only) = trace(&locked_in_the_safety_scenario(false), 9);
+    // 1–40, on the ISO 2768-f unit with its drive train, the tracker-only guard let 8 through,
+    // 0.008–0.51 mm deep, seed 4 the deepest; with the IMU, none.)
+    let (_, tracker_only) = trace(&locked_in_the_safety_scenario(false), 4);
     assert!(
         tracker_only.safety_crossings > 0,
         "the tracker-only guard is outrun here"
     );
-    let (t, with_imu) = trace(&locked_in_the_safety_scenario(true), 9);
+    let (t, with_imu) = trace(&locked_in_the_safety_scenario(true), 4);
     assert_eq!(with_imu.safety_crossings, 0);
     assert!(
         with_imu.max_penetration_mm < 0.0,

@@ -84,6 +84,10 @@ fn serde_keys() -> Vec<String> {
     s.bone.friction_coefficient = Some(0.3);
     s.bone.contact_stiffness_n_per_mm = Some(300.0);
     s.physics.substeps = Some(8);
+    s.unit.tolerance_mm = Some(0.02);
+    s.unit.axis_tolerance_mrad = Some(0.5);
+    s.unit.homing_tolerance_mm = Some(0.02);
+    s.unit.burr_tolerance_mm = Some(0.1);
     if let Some(m) = s.master.as_mut() {
         m.substeps = Some(8);
     }

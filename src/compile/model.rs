@@ -4,7 +4,7 @@
 
 use super::files::{planned_path, task_frame, teleop_mapping, LoadedScenario};
 use crate::actuators::capstan::CapstanParams;
-use crate::actuators::slider::DriveParams;
+use crate::actuators::slider::{DriveParams, DriveTrain};
 use crate::bone::{Bone, BoneConfig, CuttingModel};
 use crate::disturbance::OperatorParams;
 use crate::output::UserError;
@@ -362,14 +362,31 @@ impl Model {
         })
     }
 
+    /// The drive train of the unit after the homing of stream `homing_seed`: its screws' lead
+    /// errors, its lost motion and where that homing left the encoders' zeros.
+    pub fn drive_train(&self, homing_seed: u64) -> DriveTrain {
+        let u = &self.parts.unit;
+        DriveTrain::new(
+            crate::sources::unit::lead_errors(u),
+            u.lost_motion_m(self.encoder.lead_m),
+            crate::sources::unit::homing_offsets(u, homing_seed),
+        )
+    }
+
     /// What the controller believes of the tool in a trial whose pivot calibration errs by
-    /// `pivot_error` (base frame, m): its kinematics, and the offset the calibration measures at
-    /// home, the unit's true burr there (unloaded) less the kinematics' plus the error.
-    pub fn tool_model(&self, pivot_error: &Vector3<f64>) -> ToolModel {
+    /// `pivot_error` (base frame, m) on a robot with drive train `train`: its kinematics, and
+    /// the offset the calibration measures at home, the unit's true burr there (unloaded, the
+    /// sliders where the train puts them for the home readings) less the kinematics' plus the
+    /// error.
+    pub fn tool_model(&self, pivot_error: &Vector3<f64>, train: &DriveTrain) -> ToolModel {
         let q = controller::fixture::home_q(&self.geometry);
         let mut offset = *pivot_error;
-        if self.built.is_some() || self.kinematics != Kinematics::Nominal(self.geometry) {
-            if let (Ok(t), Ok(m)) = (self.truth.fk(&q), self.kinematics.fk(&q)) {
+        if self.built.is_some()
+            || self.kinematics != Kinematics::Nominal(self.geometry)
+            || !train.is_exact()
+        {
+            let s = train.slider_positions(&q);
+            if let (Ok(t), Ok(m)) = (self.truth.fk(&s), self.kinematics.fk(&q)) {
                 offset += t - m;
             }
         }

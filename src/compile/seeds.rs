@@ -17,6 +17,8 @@ pub struct Seeds {
     pub imu: u64,
     /// The injected faults' occurrences.
     pub faults: u64,
+    /// The homing before the trial (where it leaves each slider's zero).
+    pub homing: u64,
 }
 
 impl Seeds {
@@ -31,6 +33,7 @@ impl Seeds {
             trial: crate::disturbance::splitmix64(seed ^ 0x7472_6961_6c5f_6f70),
             imu: crate::disturbance::splitmix64(seed ^ 0x696d_755f_6e6f_6973),
             faults: crate::disturbance::splitmix64(seed ^ 0x6661_756c_7473_5f5f),
+            homing: crate::disturbance::splitmix64(seed ^ 0x686f_6d69_6e67_5f73),
         }
     }
 }

@@ -21,9 +21,10 @@ pub struct Bench<'a> {
 }
 
 impl<'a> Bench<'a> {
-    /// The unit of `model` on the mount, every slider at mid-stroke.
-    pub fn new(model: &'a Model) -> Result<Bench<'a>, UserError> {
-        let mut plant = Plant::new(model, &Point3::origin())?;
+    /// The unit of `model` on the mount after the homing of stream `homing_seed`, every slider
+    /// at mid-stroke.
+    pub fn new(model: &'a Model, homing_seed: u64) -> Result<Bench<'a>, UserError> {
+        let mut plant = Plant::new(model, &Point3::origin(), model.drive_train(homing_seed))?;
         plant.robot.fix_base();
         Ok(Bench {
             model,
@@ -37,7 +38,7 @@ impl<'a> Bench<'a> {
     pub fn encoders(&self) -> Vector3<f64> {
         self.model
             .encoder
-            .read3(&self.plant.robot.slider_positions())
+            .read3(&self.plant.robot.motor_positions())
     }
 
     /// Runs the servo towards `q_cmd` for `seconds`, the command ramped at the controller's

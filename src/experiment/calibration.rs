@@ -223,7 +223,7 @@ pub fn measure(
     seed: u64,
 ) -> Result<Vec<Measurement>, crate::output::UserError> {
     use rand::SeedableRng;
-    let mut bench = super::bench::Bench::new(model)?;
+    let mut bench = super::bench::Bench::new(model, seed)?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut gauss = crate::disturbance::Gaussian::default();
     let mut out = Vec::new();

@@ -82,7 +82,7 @@ pub fn run_unit(
     cmm_sd_mm: f64,
     seed: u64,
 ) -> Result<UnitResult, UserError> {
-    let mut bench = Bench::new(model)?;
+    let mut bench = Bench::new(model, seed)?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut gauss = crate::disturbance::Gaussian::default();
     let home = controller::fixture::home_q(&model.geometry);

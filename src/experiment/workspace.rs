@@ -107,7 +107,7 @@ fn limit(model: &Model, c: &Vector3<f64>, dir: &Vector3<f64>) -> (f64, String) {
 
 /// Runs the experiment on the unit of `model`; the tracker's frame noise comes from `seed`.
 pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
-    let mut bench = Bench::new(model)?;
+    let mut bench = Bench::new(model, seed)?;
     let tp = &model.parts.tracker;
     let bias = tp.bias_field();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);

@@ -53,6 +53,9 @@ pub struct Sensitivity {
     pub prior: [f64; 2],
     /// Log-uniform.
     pub log: bool,
+    /// A choice prior's choices and weights (the prior's range is then its quantile, 0–1).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub choices: Vec<(String, f64)>,
     /// First-order index of the samples' mean combined error (true), Var(E[Y|X])/Var(Y).
     pub first_order_index: f64,
     /// The same for the tracker-measured combined error.
@@ -111,6 +114,9 @@ pub struct Tracked {
 
 /// The TOML value of prior `p` at quantile `u`.
 fn value(p: &Prior, u: f64) -> toml::Value {
+    if let Some(c) = p.choice_at(u) {
+        return toml::Value::String(c.into());
+    }
     let v = p.at(u);
     if p.is_seed() {
         toml::Value::Integer(v as i64)
@@ -245,23 +251,17 @@ fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction
             diverged += 1;
             continue;
         };
-        let values: Vec<f64> = l
+        let values: Vec<serde_json::Value> = l
             .params
             .values()
             .next()
             .and_then(|v| v.as_array())
-            .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+            .cloned()
             .unwrap_or_default();
         let u: Vec<f64> = PRIORS
             .iter()
             .zip(&values)
-            .map(|(p, v)| {
-                if p.log && p.lo > 0.0 {
-                    (v.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
-                } else {
-                    (v - p.lo) / (p.hi - p.lo)
-                }
-            })
+            .map(|(p, v)| p.quantile_of(v).unwrap_or(f64::NAN))
             .collect();
         let pick = |block: &str| -> Option<[f64; 3]> {
             Some([
@@ -326,6 +326,7 @@ fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction
                 parameter: p.key.into(),
                 prior: [p.lo, p.hi],
                 log: p.log,
+                choices: p.choices.iter().map(|(c, w)| (c.to_string(), *w)).collect(),
                 first_order_index: stats::first_order_index(&x, &truth_means, bins).unwrap_or(0.0),
                 first_order_index_as_tracked: stats::first_order_index(&x, &tracked_means, bins)
                     .unwrap_or(0.0),
@@ -415,12 +416,20 @@ pub fn table(p: &Prediction) -> String {
             s,
             "{:<32} {:>22} {:>8.3} {:>10.3}",
             x.parameter,
-            format!(
-                "{:.3e}–{:.3e}{}",
-                x.prior[0],
-                x.prior[1],
-                if x.log { " log" } else { "" }
-            ),
+            if x.choices.is_empty() {
+                format!(
+                    "{:.3e}–{:.3e}{}",
+                    x.prior[0],
+                    x.prior[1],
+                    if x.log { " log" } else { "" }
+                )
+            } else {
+                x.choices
+                    .iter()
+                    .map(|(c, w)| format!("{c} {w}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
             x.first_order_index,
             x.first_order_index_as_tracked
         );

@@ -4,6 +4,7 @@
 
 use crate::actuators::capstan::Capstan;
 use crate::actuators::servo::PositionLoops;
+use crate::actuators::slider::DriveTrain;
 use crate::bone::{Bone, Cut, CuttingForce};
 use crate::compile::{Mode, Model};
 use crate::output::UserError;
@@ -121,10 +122,14 @@ pub struct Plant {
 const PATCH_SLACK_M: f64 = 1.0e-3;
 
 impl Plant {
-    /// The robot of `model`, its burr at home at `home_burr_world`, with a fresh copy of the
-    /// bone.
-    pub fn new(model: &Model, home_burr_world: &Point3<f64>) -> Result<Plant, UserError> {
-        let robot = HandheldWorld::from_urdf(
+    /// The robot of `model` with drive train `train`, its burr at home at `home_burr_world`,
+    /// with a fresh copy of the bone.
+    pub fn new(
+        model: &Model,
+        home_burr_world: &Point3<f64>,
+        train: DriveTrain,
+    ) -> Result<Plant, UserError> {
+        let mut robot = HandheldWorld::from_urdf(
             &model.robot,
             &model.geometry,
             home_burr_world,
@@ -134,6 +139,7 @@ impl Plant {
         .map_err(|e| {
             crate::compile::model::model_error(model.file(), "robot.urdf", &model.robot_urdf, e)
         })?;
+        robot.set_drive_train(train);
         let p = &model.parts;
         Ok(Plant {
             robot,

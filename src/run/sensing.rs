@@ -158,7 +158,7 @@ impl Sensors {
             if self.frame_encoders.len() == FRAMES_IN_FLIGHT {
                 self.frame_encoders.pop_front();
             }
-            let q = self.sliders.read3(&plant.robot.slider_positions());
+            let q = self.sliders.read3(&plant.robot.motor_positions());
             self.frame_encoders.push_back((before, q));
         }
         if let Some(s) = sample {
@@ -196,7 +196,7 @@ impl Sensors {
 
     /// The slider encoders' readings (m) at `t`, through an encoder fault.
     pub fn slider_encoders(&mut self, plant: &Plant, t: f64) -> Vector3<f64> {
-        let mut q = self.sliders.read3(&plant.robot.slider_positions());
+        let mut q = self.sliders.read3(&plant.robot.motor_positions());
         if let Some(e) = &self.faults.section.encoder {
             let i = (e.slider as usize).clamp(1, 3) - 1;
             if self.faults.active(kind::ENCODER, t) {

@@ -219,7 +219,8 @@ impl RunState {
             q1: model.path.q1 + reg.q1,
             q2: model.path.q2 + reg.q2,
         };
-        let tool = model.tool_model(&reg.pivot);
+        let train = model.drive_train(seeds.homing);
+        let tool = model.tool_model(&reg.pivot, &train);
         let registered_task_inv = crate::compile::task_frame(&registered).inverse();
 
         // Data: the plant, the hand on it, the sensors and the controller.
@@ -231,7 +232,7 @@ impl RunState {
                 let start = Hand::new(intent, p.hand);
                 // The operator starts with the reference point at Q₁ plus its start offset.
                 let home_world = task0_world * Point3::from(start.start());
-                plant = Plant::new(model, &home_world)?;
+                plant = Plant::new(model, &home_world, train)?;
                 plant.robot.add_hand_mass(p.hand.mass_kg);
                 let total_mass = plant.robot.total_mass();
                 let p_home_base = plant.robot.burr_in_base();
@@ -264,7 +265,7 @@ impl RunState {
                 });
                 // The slave: the handheld mechanism on a fixed mount, home burr at the path's
                 // middle.
-                plant = Plant::new(model, &tm.mapping.slave_ref)?;
+                plant = Plant::new(model, &tm.mapping.slave_ref, train)?;
                 plant.robot.fix_base();
                 let theta0 = crate::compile::master_start(&tm.geometry, &hand.start_point())
                     .map_err(|why| {

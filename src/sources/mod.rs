@@ -32,32 +32,206 @@ pub enum WorldKind {
     Ideal,
 }
 
-/// `[unit]`: the robot as built. Deviations are drawn per unit (`seed`), each normal with its
-/// tolerance as 3 sd (a process capability Cp = 1: 99.7 % of parts within the band), truncated
-/// at the band.
+/// How the unit's parts were made: the tolerance class every geometric deviation is drawn from
+/// ([`ClassBands`], docs/references.md §7). A prototype's class is not known from the paper, so
+/// `surgbench predict` samples it ([`PRIORS`]).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BuildClass {
+    /// Every part exact: the nominal geometry (the ideal world's unit).
+    Exact,
+    /// Functional dimensions toleranced as precision parts: ISO 286 IT7 (25 µm at 30–50 mm)
+    /// widened for assembly to ±0.02 mm, slider axes within ±0.5 mrad.
+    Precision,
+    /// Parts drawn without tolerances, made to ISO 2768-1 class f (fine) with ISO 2768-2 class H
+    /// for the implied right angles ("ISO 2768-fH").
+    #[default]
+    #[serde(rename = "iso2768_f")]
+    Iso2768F,
+    /// The same to ISO 2768-1 class m (medium) with ISO 2768-2 class K ("ISO 2768-mK", the
+    /// commonest title-block note).
+    #[serde(rename = "iso2768_m")]
+    Iso2768M,
+}
+
+/// The choices of `unit.class`, as written.
+pub const CLASSES: &[&str] = &["exact", "precision", "iso2768_f", "iso2768_m"];
+
+impl BuildClass {
+    /// The class's name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            BuildClass::Exact => "exact",
+            BuildClass::Precision => "precision",
+            BuildClass::Iso2768F => "iso2768_f",
+            BuildClass::Iso2768M => "iso2768_m",
+        }
+    }
+
+    /// The half-bands of every geometric deviation of a part of this class.
+    ///
+    /// ISO 2768-1 gives the permissible deviation of a linear dimension by its nominal size:
+    /// over 6–30 mm ±0.1 (f) / ±0.2 (m), over 30–120 mm ±0.15 (f) / ±0.3 (m). ISO 2768-2 gives
+    /// the perpendicularity tolerance of an implied right angle by the shorter side's length:
+    /// up to 100 mm a 0.2 mm (H) / 0.4 mm (K) zone. Each deviation takes the band of the
+    /// dimension that places it: the slider-side ball centres by R = 38 mm (30–120), the
+    /// platform-side ones by r = 20 mm (6–30), the links by L = 53 mm (30–120), the home
+    /// switch's bracket and the tool clamp's bore by a 6–30 mm dimension; the slider axes and
+    /// the tool's axis by the perpendicularity zone over a 25 mm side (the stroke; half the zone
+    /// over it: 4 / 8 mrad). The burr's seating in the collet is the same ±0.1 mm in every
+    /// class: it is set by hand, not machined.
+    pub fn bands(self) -> ClassBands {
+        let perpendicularity = |zone_mm: f64| 0.5 * zone_mm / RAIL_MM * 1e3;
+        match self {
+            BuildClass::Exact => ClassBands::default(),
+            BuildClass::Precision => ClassBands {
+                slider_ball_mm: 0.02,
+                platform_ball_mm: 0.02,
+                link_mm: 0.02,
+                axis_mrad: 0.5,
+                switch_mm: 0.02,
+                mount_mm: 0.02,
+                mount_tilt_mrad: 0.5,
+                burr_mm: BURR_SEATING_MM,
+            },
+            BuildClass::Iso2768F => ClassBands {
+                slider_ball_mm: 0.15,
+                platform_ball_mm: 0.1,
+                link_mm: 0.15,
+                axis_mrad: perpendicularity(0.2),
+                switch_mm: 0.1,
+                mount_mm: 0.1,
+                mount_tilt_mrad: perpendicularity(0.2),
+                burr_mm: BURR_SEATING_MM,
+            },
+            BuildClass::Iso2768M => ClassBands {
+                slider_ball_mm: 0.3,
+                platform_ball_mm: 0.2,
+                link_mm: 0.3,
+                axis_mrad: perpendicularity(0.4),
+                switch_mm: 0.2,
+                mount_mm: 0.2,
+                mount_tilt_mrad: perpendicularity(0.4),
+                burr_mm: BURR_SEATING_MM,
+            },
+        }
+    }
+}
+
+/// The side over which a slider axis's (and the tool's) perpendicularity is toleranced (mm):
+/// the 25 mm stroke (docs/references.md §2).
+const RAIL_MM: f64 = 25.0;
+
+/// The burr's seating in the collet and its run-out (mm, half-band): set by hand in every class.
+const BURR_SEATING_MM: f64 = 0.1;
+
+/// The half-bands (3 sd, truncated) of a unit's geometric deviations (mm, mrad).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ClassBands {
+    /// The slider-side ball-pair centres B_i, per axis.
+    pub slider_ball_mm: f64,
+    /// The platform-side ball-pair centres a_i, per axis.
+    pub platform_ball_mm: f64,
+    /// The links' length.
+    pub link_mm: f64,
+    /// Each slider axis's two tilts.
+    pub axis_mrad: f64,
+    /// Where each home switch trips along its slider (the slider's zero).
+    pub switch_mm: f64,
+    /// The tool clamp's bore: the tool axis's offset from the platform centre, in x and y.
+    pub mount_mm: f64,
+    /// The tool axis's two tilts (the burr moves by e times the tilt).
+    pub mount_tilt_mrad: f64,
+    /// The burr centre's seating and run-out, per axis.
+    pub burr_mm: f64,
+}
+
+/// The accuracy class of the ball screws' lead (JIS B1192, docs/references.md §7): the
+/// permissible travel deviation per 300 mm.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+pub enum ScrewClass {
+    /// No lead error.
+    #[serde(rename = "exact")]
+    Exact,
+    /// C3: ±8 µm per 300 mm (ground).
+    C3,
+    /// C5: ±18 µm per 300 mm (ground).
+    C5,
+    /// C7: ±50 µm per 300 mm (the rolled screws of small drives).
+    #[default]
+    C7,
+}
+
+/// The choices of `unit.screw_class`, as written.
+pub const SCREW_CLASSES: &[&str] = &["exact", "C3", "C5", "C7"];
+
+impl ScrewClass {
+    /// The class's name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScrewClass::Exact => "exact",
+            ScrewClass::C3 => "C3",
+            ScrewClass::C5 => "C5",
+            ScrewClass::C7 => "C7",
+        }
+    }
+
+    /// The half-band of the lead's relative error (travel deviation per travel).
+    pub fn lead_band(self) -> f64 {
+        let um_per_300mm = match self {
+            ScrewClass::Exact => 0.0,
+            ScrewClass::C3 => 8.0,
+            ScrewClass::C5 => 18.0,
+            ScrewClass::C7 => 50.0,
+        };
+        um_per_300mm * 1e-6 / 0.3
+    }
+}
+
+/// `[unit]`: the robot as built. Its geometric deviations are drawn per unit (`seed`) from the
+/// bands of its tolerance class (`class`), each normal with its band as 3 sd (a process
+/// capability Cp = 1: 99.7 % of parts within the band), truncated at the band; the four
+/// `*_tolerance_*` keys, when given, override the class's bands. The drive train's errors (the
+/// screws' lead, the lost motion at reversal, the homing's repeatability) and the joints' play
+/// are figures of the parts bought, not of the class.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct UnitSection {
     /// Which unit of the tolerance class (the seed of its deviations).
     pub seed: u64,
-    /// Half-band (mm) of every position and length: the slider-side and platform-side
-    /// ball-pair centres (per axis) and the link lengths. Default 0.02 mm: ISO 286-1 grade IT7
-    /// is 25 µm for 30–50 mm (±12.5 µm), widened for assembly (pressed or bonded ball studs).
-    pub tolerance_mm: f64,
-    /// Half-band (mrad) of each slider axis's direction (two tilts). Default 0.5 mrad: a 25 mm
-    /// rail whose ends hold the same ±12.5 µm IT7 band.
-    pub axis_tolerance_mrad: f64,
-    /// Half-band (mm) of each slider's zero (homing) offset. Default 0.02 mm: the home switch
-    /// set at assembly in the same class as the parts (a switch's own repeatability, 1–5 µm, is
-    /// smaller).
-    pub homing_tolerance_mm: f64,
-    /// Half-band (mm) of the burr centre's offset from the tool axis and its seating depth, per
-    /// axis. Default 0.1 mm: a burr pushed into a collet by hand; the pivot calibration measures
-    /// the offset it makes at home.
-    pub burr_tolerance_mm: f64,
+    /// The tolerance class of the parts. Default ISO 2768 fine: a prototype's class is not
+    /// known, and fine is the middle of `predict`'s prior (precision, fine, medium).
+    pub class: BuildClass,
+    /// Overrides the half-band (mm) of every position and length: ball-pair centres, links,
+    /// the home switches, the tool clamp.
+    pub tolerance_mm: Option<f64>,
+    /// Overrides the half-band (mrad) of the slider axes' and the tool axis's tilts.
+    pub axis_tolerance_mrad: Option<f64>,
+    /// Overrides the half-band (mm) of each home switch's place (the slider's zero).
+    pub homing_tolerance_mm: Option<f64>,
+    /// Overrides the half-band (mm) of the burr centre's seating, per axis.
+    pub burr_tolerance_mm: Option<f64>,
+    /// The ball screws' lead accuracy class (JIS B1192). Default C7: the rolled screws of
+    /// miniature drives.
+    pub screw_class: ScrewClass,
+    /// The ball screw's axial play (mm): lost motion at each reversal. Default 0.01 mm, a
+    /// lightly preloaded or ground nut; 0 is a preloaded one, and a rolled C7 screw without
+    /// preload has 0.05–0.2 mm (docs/references.md §7).
+    pub screw_play_mm: f64,
+    /// The planetary gearhead's backlash (degrees at its output): lost motion at reversal of
+    /// backlash/360° × lead at the slider. Default 0.5°, the upper end of small
+    /// reduced-backlash planetary gearheads (0.15–0.5°, docs/references.md §7).
+    pub gearhead_backlash_deg: f64,
+    /// Half-band (mm) of the homing's repeatability: where the zeroing leaves each slider's
+    /// zero, drawn anew at every homing. Default 0.005 mm: a home switch with the motor
+    /// encoder's index pulse (a few µm; a mechanical microswitch alone is 0.01–0.1 mm,
+    /// docs/references.md §7).
+    pub homing_repeatability_mm: f64,
     /// Ball-joint clearance (mm) taken up at the burr in the direction of the cutting force.
-    /// Default 0.002 mm: the paper's transverse links exist to remove the ball joints' play
-    /// (docs/references.md §2), so only a residual is left.
+    /// Default 0.002 mm: a miniature ball joint's radial clearance is of tens of µm
+    /// (spherical plain bearings of 12–20 mm bore: C2 10–40 µm, docs/references.md §7), but
+    /// the paper's transverse links exist to remove it (docs/references.md §2), so only a
+    /// residual is left.
     pub ball_play_mm: f64,
     /// Stiffness (N/mm) of the tool at the burr, against the cutting force. Default 500 N/mm:
     /// the 2.35 mm handpiece shank as a steel cantilever over its 12 mm exposed length,
@@ -70,10 +244,15 @@ impl Default for UnitSection {
     fn default() -> Self {
         UnitSection {
             seed: 1,
-            tolerance_mm: 0.02,
-            axis_tolerance_mrad: 0.5,
-            homing_tolerance_mm: 0.02,
-            burr_tolerance_mm: 0.1,
+            class: BuildClass::default(),
+            tolerance_mm: None,
+            axis_tolerance_mrad: None,
+            homing_tolerance_mm: None,
+            burr_tolerance_mm: None,
+            screw_class: ScrewClass::default(),
+            screw_play_mm: 0.01,
+            gearhead_backlash_deg: 0.5,
+            homing_repeatability_mm: 0.005,
             ball_play_mm: 0.002,
             tool_stiffness_n_per_mm: 500.0,
         }
@@ -85,14 +264,48 @@ impl UnitSection {
     pub fn ideal(&self) -> UnitSection {
         UnitSection {
             seed: self.seed,
-            tolerance_mm: 0.0,
-            axis_tolerance_mrad: 0.0,
-            homing_tolerance_mm: 0.0,
-            burr_tolerance_mm: 0.0,
+            class: BuildClass::Exact,
+            tolerance_mm: None,
+            axis_tolerance_mrad: None,
+            homing_tolerance_mm: None,
+            burr_tolerance_mm: None,
+            screw_class: ScrewClass::Exact,
+            screw_play_mm: 0.0,
+            gearhead_backlash_deg: 0.0,
+            homing_repeatability_mm: 0.0,
             ball_play_mm: 0.0,
             // 0 marks the rigid tool of the ideal world (the key's own range starts at 1).
             tool_stiffness_n_per_mm: 0.0,
         }
+    }
+
+    /// The half-bands of the unit's geometric deviations: its class's, with the overrides.
+    pub fn bands(&self) -> ClassBands {
+        let mut b = self.class.bands();
+        if let Some(t) = self.tolerance_mm {
+            b.slider_ball_mm = t;
+            b.platform_ball_mm = t;
+            b.link_mm = t;
+            b.switch_mm = t;
+            b.mount_mm = t;
+        }
+        if let Some(a) = self.axis_tolerance_mrad {
+            b.axis_mrad = a;
+            b.mount_tilt_mrad = a;
+        }
+        if let Some(h) = self.homing_tolerance_mm {
+            b.switch_mm = h;
+        }
+        if let Some(t) = self.burr_tolerance_mm {
+            b.burr_mm = t;
+        }
+        b
+    }
+
+    /// The lost motion (m) at a slider's reversal: the gearhead's backlash through a screw of
+    /// lead `lead_m`, plus the screw's axial play.
+    pub fn lost_motion_m(&self, lead_m: f64) -> f64 {
+        self.gearhead_backlash_deg / 360.0 * lead_m + self.screw_play_mm * 1e-3
     }
 
     /// Whether the burr deflects under load (play or a finite stiffness).
@@ -102,20 +315,25 @@ impl UnitSection {
 
     /// Whether the unit's geometry deviates at all (a perturbed model is built).
     pub fn has_deviations(&self) -> bool {
-        self.tolerance_mm > 0.0
-            || self.axis_tolerance_mrad > 0.0
-            || self.homing_tolerance_mm > 0.0
-            || self.burr_tolerance_mm > 0.0
+        self.bands() != ClassBands::default()
     }
 
     /// Every problem of the section.
     pub fn problems(&self) -> Problems {
         let mut p = Problems::new();
         p.int(&UNIT_SEED, self.seed as i128);
-        p.num(&TOLERANCE, self.tolerance_mm);
-        p.num(&AXIS_TOLERANCE, self.axis_tolerance_mrad);
-        p.num(&HOMING_TOLERANCE, self.homing_tolerance_mm);
-        p.num(&BURR_TOLERANCE, self.burr_tolerance_mm);
+        let opt = |p: &mut Problems, k: &Key, v: Option<f64>| {
+            if let Some(v) = v {
+                p.num(k, v);
+            }
+        };
+        opt(&mut p, &TOLERANCE, self.tolerance_mm);
+        opt(&mut p, &AXIS_TOLERANCE, self.axis_tolerance_mrad);
+        opt(&mut p, &HOMING_TOLERANCE, self.homing_tolerance_mm);
+        opt(&mut p, &BURR_TOLERANCE, self.burr_tolerance_mm);
+        p.num(&SCREW_PLAY, self.screw_play_mm);
+        p.num(&BACKLASH, self.gearhead_backlash_deg);
+        p.num(&HOMING_REPEATABILITY, self.homing_repeatability_mm);
         p.num(&BALL_PLAY, self.ball_play_mm);
         p.num(&TOOL_STIFFNESS, self.tool_stiffness_n_per_mm);
         p
@@ -195,10 +413,15 @@ impl Registration {
 pub const KEYS: &[Key] = &[
     WORLD,
     UNIT_SEED,
+    UNIT_CLASS,
     TOLERANCE,
     AXIS_TOLERANCE,
     HOMING_TOLERANCE,
     BURR_TOLERANCE,
+    SCREW_CLASS,
+    SCREW_PLAY,
+    BACKLASH,
+    HOMING_REPEATABILITY,
     BALL_PLAY,
     TOOL_STIFFNESS,
     PIVOT,
@@ -222,37 +445,73 @@ const UNIT_SEED: Key = Key::integer(
     i64::MAX as i128,
     "which unit of the tolerance class; every trial of a scenario uses the same unit",
 );
+const UNIT_CLASS: Key = Key::other(
+    "unit.class",
+    "\"iso2768_f\"",
+    Kind::Choice(CLASSES),
+    "the parts' tolerance class: precision (IT7 plus assembly), ISO 2768-1 f or m with ISO 2768-2 H or K; exact is the nominal geometry",
+);
 const TOLERANCE: Key = Key::number(
     "unit.tolerance_mm",
     "mm",
-    "0.02",
+    "the class's",
     closed(0.0),
     closed(1.0),
-    "ISO 286 IT7 (25 µm at 30–50 mm) plus assembly; 1 mm is no longer a machined part (the mechanism may not assemble)",
+    "overrides the class's linear bands; ISO 2768-1 m is ±0.3 mm at 30–120 mm, 1 mm is no longer a machined part (the mechanism may not assemble)",
 );
 const AXIS_TOLERANCE: Key = Key::number(
     "unit.axis_tolerance_mrad",
     "mrad",
-    "0.5",
+    "the class's",
     closed(0.0),
     closed(20.0),
-    "±12.5 µm over the 25 mm rail; 20 mrad is a visibly crooked rail",
+    "overrides the class's tilts; ISO 2768-2 K is 8 mrad over the 25 mm rail, 20 mrad is a visibly crooked rail",
 );
 const HOMING_TOLERANCE: Key = Key::number(
     "unit.homing_tolerance_mm",
     "mm",
-    "0.02",
+    "the class's",
     closed(0.0),
     closed(1.0),
-    "the home switches set in the parts' class; 1 mm is 4 % of the stroke",
+    "overrides where the home switches sit (the class's linear band); 1 mm is 4 % of the stroke",
 );
 const BURR_TOLERANCE: Key = Key::number(
     "unit.burr_tolerance_mm",
     "mm",
-    "0.1",
+    "the class's",
     closed(0.0),
     closed(2.0),
-    "a burr seated by hand; 2 mm is more than its radius",
+    "overrides the burr's seating (±0.1 mm in every class: set by hand); 2 mm is more than its radius",
+);
+const SCREW_CLASS: Key = Key::other(
+    "unit.screw_class",
+    "\"C7\"",
+    Kind::Choice(SCREW_CLASSES),
+    "JIS B1192 lead accuracy: C3 ±8, C5 ±18, C7 ±50 µm per 300 mm (docs/references.md §7)",
+);
+const SCREW_PLAY: Key = Key::number(
+    "unit.screw_play_mm",
+    "mm",
+    "0.01",
+    closed(0.0),
+    closed(0.2),
+    "0 is a preloaded nut; 0.2 mm is the top of a rolled C7 screw's axial play (docs/references.md §7)",
+);
+const BACKLASH: Key = Key::number(
+    "unit.gearhead_backlash_deg",
+    "°",
+    "0.5",
+    closed(0.0),
+    closed(5.0),
+    "small reduced-backlash planetary gearheads 0.15–0.5° (docs/references.md §7); 5° is a worn toy gearbox",
+);
+const HOMING_REPEATABILITY: Key = Key::number(
+    "unit.homing_repeatability_mm",
+    "mm",
+    "0.005",
+    closed(0.0),
+    closed(0.5),
+    "an index pulse a few µm, a microswitch 0.01–0.1 mm (docs/references.md §7); 0.5 mm is a switch that does not repeat",
 );
 const BALL_PLAY: Key = Key::number(
     "unit.ball_play_mm",
@@ -301,6 +560,9 @@ pub struct Prior {
     pub log: bool,
     /// Where the range comes from.
     pub source: &'static str,
+    /// For a choice key (`unit.class`): its values with their weights (summing to 1), in the
+    /// order the quantile walks them; empty for a number.
+    pub choices: &'static [(&'static str, f64)],
 }
 
 /// The priors of every parameter no figure of the papers pins down (the operator's drift is
@@ -311,6 +573,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 5e-5,
         hi: 2.5e-4,
         log: true,
+        choices: &[],
         source: "docs/references.md §6: 50–250 µm RMS for a held tool",
     },
     Prior {
@@ -318,6 +581,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.0,
         hi: 0.489,
         log: false,
+        choices: &[],
         source: "up to the whole of docs/references.md §6's 50–250 µm as a 90 % range between trials",
     },
     Prior {
@@ -325,41 +589,63 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.0,
         hi: 0.5,
         log: false,
+        choices: &[],
         source: "no figure: from the same drift every trial to a factor 1.6 (1 sd)",
     },
     Prior {
-        key: "unit.tolerance_mm",
-        lo: 0.005,
+        key: "unit.class",
+        lo: 0.0,
+        hi: 1.0,
+        log: false,
+        choices: &[("precision", 0.25), ("iso2768_f", 0.5), ("iso2768_m", 0.25)],
+        source: "not known: fine most likely (a workshop's CNC parts under a general-tolerance note), precision (the functional dimensions toleranced for a CMM test) and medium (the commonest title-block note) a quarter each",
+    },
+    Prior {
+        key: "unit.screw_class",
+        lo: 0.0,
+        hi: 1.0,
+        log: false,
+        choices: &[("C3", 0.2), ("C5", 0.3), ("C7", 0.5)],
+        source: "JIS B1192; a miniature drive's screw is most often rolled C7, a ground C5 or C3 less often",
+    },
+    Prior {
+        key: "unit.screw_play_mm",
+        lo: 0.0,
         hi: 0.05,
-        log: true,
-        source: "ISO 286 IT5–IT9 half-bands at 30–50 mm, with assembly",
+        log: false,
+        choices: &[],
+        source: "a preloaded nut (0) up to the low end of a rolled C7 screw's 0.05–0.2 mm",
     },
     Prior {
-        key: "unit.axis_tolerance_mrad",
-        lo: 0.1,
-        hi: 2.0,
+        key: "unit.gearhead_backlash_deg",
+        lo: 0.15,
+        hi: 1.0,
         log: true,
-        source: "the tolerance class over the 25 mm rail",
+        choices: &[],
+        source: "reduced-backlash small planetary gearheads 0.15–0.5°, up to twice that for a standard one (no data sheet of the gearhead used)",
     },
     Prior {
-        key: "unit.homing_tolerance_mm",
+        key: "unit.homing_repeatability_mm",
         lo: 0.002,
-        hi: 0.05,
+        hi: 0.1,
         log: true,
-        source: "a switch's repeatability (a few µm) to the parts' class",
+        choices: &[],
+        source: "an index pulse (a few µm) up to a mechanical microswitch alone (0.01–0.1 mm)",
     },
     Prior {
         key: "unit.ball_play_mm",
         lo: 0.0,
-        hi: 0.01,
+        hi: 0.02,
         log: false,
-        source: "removed by the transverse links (docs/references.md §2) up to a miniature unpreloaded joint",
+        choices: &[],
+        source: "taken up by the transverse links (docs/references.md §2), up to half the smallest catalogued radial clearance class's top (C2: 40 µm)",
     },
     Prior {
         key: "unit.tool_stiffness_n_per_mm",
         lo: 100.0,
         hi: 2000.0,
         log: true,
+        choices: &[],
         source: "the shank cantilever (520 N/mm) with softer or stiffer handpiece bearings",
     },
     Prior {
@@ -367,6 +653,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 5e-5,
         hi: 2.5e-4,
         log: true,
+        choices: &[],
         source: "Vega 0.12 mm RMS (noise removed: 0.11) up to the Vicra's 0.25 mm acceptance",
     },
     Prior {
@@ -374,6 +661,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.2,
         hi: 1.5,
         log: true,
+        choices: &[],
         source: "no figure: a camera-calibration error varies over the 1–2 m volume",
     },
     Prior {
@@ -381,6 +669,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.03,
         hi: 0.15,
         log: true,
+        choices: &[],
         source: "Yaniv 2015: FRE 0.15 mm, precision 0.25 mm (3-D), per axis",
     },
     Prior {
@@ -388,6 +677,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 0.05,
         hi: 0.5,
         log: true,
+        choices: &[],
         source: "a flat block's line end; a skull landmark is 1.69 mm (Perwög 2018)",
     },
     Prior {
@@ -395,6 +685,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 1.0,
         hi: 1e6,
         log: false,
+        choices: &[],
         source: "which unit of the tolerance class was built",
     },
     Prior {
@@ -402,6 +693,7 @@ pub const PRIORS: &[Prior] = &[
         lo: 1.0,
         hi: 1e6,
         log: false,
+        choices: &[],
         source: "which tracker unit (its bias field)",
     },
 ];
@@ -419,6 +711,40 @@ impl Prior {
         } else {
             v
         }
+    }
+
+    /// The choice at quantile `u` ∈ [0, 1) of a choice prior (None for a number).
+    pub fn choice_at(&self, u: f64) -> Option<&'static str> {
+        let mut acc = 0.0;
+        for (name, w) in self.choices {
+            acc += w;
+            if u < acc {
+                return Some(name);
+            }
+        }
+        self.choices.last().map(|(n, _)| *n)
+    }
+
+    /// The quantile a value of the prior stands for: the inverse of [`Prior::at`], and for a
+    /// choice the middle of its share of [0, 1). None for a value the prior cannot take.
+    pub fn quantile_of(&self, v: &serde_json::Value) -> Option<f64> {
+        if !self.choices.is_empty() {
+            let name = v.as_str()?;
+            let mut acc = 0.0;
+            for (n, w) in self.choices {
+                if *n == name {
+                    return Some(acc + 0.5 * w);
+                }
+                acc += w;
+            }
+            return None;
+        }
+        let v = v.as_f64()?;
+        Some(if self.log && self.lo > 0.0 {
+            (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        })
     }
 
     /// Whether the prior picks a seed (a unit) rather than a value.

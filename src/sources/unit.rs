@@ -9,9 +9,14 @@
 //! * the slider axis u_i tilted about the slider's own x and y axes (2 angles);
 //! * δq_i: the homing offset (the carriage sits at q_enc + δq_i along u_i);
 //! * δl_i: the length of the limb's two links;
-//! * δt (3, once): the burr centre's offset from its nominal place on the tool.
+//! * δt (3, once): the burr centre's offset from its nominal place on the tool (its seating);
+//! * the tool clamp's bore offset (x, y) and the tool axis's two tilts, which move the burr by
+//!   the offset plus e times the tilt (the platform does not rotate, so the move is constant).
 //!
-//! Each is drawn normal with sd = band / 3, truncated at the band, from the unit's own stream.
+//! Each is drawn normal with sd = band / 3, truncated at the band, from the unit's own stream;
+//! the bands are the unit's tolerance class's ([`super::BuildClass::bands`]). The ball screws'
+//! lead errors ([`lead_errors`]) come from a stream of their own, so that the screws' class does
+//! not change a unit's geometry.
 //! The two links and the two ball pairs of a parallelogram deviate together (the pair acts as
 //! one equivalent link): a difference within a pair would tilt the platform, which the 3-RRR+C
 //! support holds (it is rigid in rotation in this model), so it loads the mechanism without
@@ -40,6 +45,10 @@ pub struct Deviations {
     pub dl: [f64; 3],
     /// δt.
     pub dt: Vector3<f64>,
+    /// The tool clamp's bore: the tool axis's offset from the platform centre (x, y; m).
+    pub mount: [f64; 2],
+    /// The tool axis's tilts about x and y (rad).
+    pub mount_tilt: [f64; 2],
 }
 
 impl Deviations {
@@ -52,38 +61,36 @@ impl Deviations {
             dq: [0.0; 3],
             dl: [0.0; 3],
             dt: Vector3::zeros(),
+            mount: [0.0; 2],
+            mount_tilt: [0.0; 2],
         }
     }
 
     /// The deviations of unit `u.seed` of the tolerance class of `u`. The draws are fixed in
     /// number and order, so one band's value does not change another's draws.
     pub fn draw(u: &UnitSection) -> Deviations {
-        let mut rng = Pcg64Mcg::seed_from_u64(u.seed ^ 0x756e_6974_5f64_6576);
-        let mut gauss = Gaussian::default();
-        let mut draw = |band: f64| -> f64 {
-            // Truncated at the band by redrawing (at most a few: 0.3 % of draws fall outside).
-            let mut z;
-            loop {
-                z = gauss.sample(&mut rng);
-                if z.abs() <= 3.0 {
-                    break;
-                }
-            }
-            z * band / 3.0
-        };
-        let tol = u.tolerance_mm * 1e-3;
-        let axis = u.axis_tolerance_mrad * 1e-3;
-        let homing = u.homing_tolerance_mm * 1e-3;
-        let burr = u.burr_tolerance_mm * 1e-3;
+        let mut draw = truncated(u.seed ^ 0x756e_6974_5f64_6576);
+        let b = u.bands();
+        let (slider, platform, link) = (
+            b.slider_ball_mm * 1e-3,
+            b.platform_ball_mm * 1e-3,
+            b.link_mm * 1e-3,
+        );
+        let axis = b.axis_mrad * 1e-3;
+        let switch = b.switch_mm * 1e-3;
+        let burr = b.burr_mm * 1e-3;
         let mut d = Deviations::zero();
         for i in 0..3 {
-            d.db[i] = Vector3::new(draw(tol), draw(tol), draw(tol));
-            d.da[i] = Vector3::new(draw(tol), draw(tol), draw(tol));
+            d.db[i] = Vector3::new(draw(slider), draw(slider), draw(slider));
+            d.da[i] = Vector3::new(draw(platform), draw(platform), draw(platform));
             d.tilt[i] = [draw(axis), draw(axis)];
-            d.dq[i] = draw(homing);
-            d.dl[i] = draw(tol);
+            d.dq[i] = draw(switch);
+            d.dl[i] = draw(link);
         }
         d.dt = Vector3::new(draw(burr), draw(burr), draw(burr));
+        let (mount, tilt) = (b.mount_mm * 1e-3, b.mount_tilt_mrad * 1e-3);
+        d.mount = [draw(mount), draw(mount)];
+        d.mount_tilt = [draw(tilt), draw(tilt)];
         d
     }
 
@@ -91,6 +98,39 @@ impl Deviations {
     pub fn is_zero(&self) -> bool {
         *self == Deviations::zero()
     }
+}
+
+/// A stream of draws normal with sd = band / 3, truncated at the band (by redrawing: 0.3 % of
+/// draws fall outside), from `seed`.
+pub fn truncated(seed: u64) -> impl FnMut(f64) -> f64 {
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let mut gauss = Gaussian::default();
+    move |band: f64| {
+        let mut z;
+        loop {
+            z = gauss.sample(&mut rng);
+            if z.abs() <= 3.0 {
+                break;
+            }
+        }
+        z * band / 3.0
+    }
+}
+
+/// The relative lead errors of unit `u`'s three ball screws (true travel per encoder travel,
+/// minus 1), drawn from the screws' class.
+pub fn lead_errors(u: &UnitSection) -> [f64; 3] {
+    let mut draw = truncated(u.seed ^ 0x6c65_6164_5f65_7272);
+    let band = u.screw_class.lead_band();
+    std::array::from_fn(|_| draw(band))
+}
+
+/// Where one homing leaves each slider's zero (m, along the slider from the switch's place),
+/// within the homing's repeatability; `seed` is the homing's own stream.
+pub fn homing_offsets(u: &UnitSection, seed: u64) -> [f64; 3] {
+    let mut draw = truncated(seed ^ 0x686f_6d69_6e67_5f5f);
+    let band = u.homing_repeatability_mm * 1e-3;
+    std::array::from_fn(|_| draw(band))
 }
 
 /// The parts of a unit as built, in the base frame at q_enc = 0 (what the URDF of the unit is
@@ -134,7 +174,12 @@ impl BuiltGeometry {
 
     /// t: the burr centre relative to the platform centre.
     pub fn burr_offset(&self) -> Vector3<f64> {
-        Vector3::new(0.0, 0.0, self.nominal.e_m) + self.dev.dt
+        let e = self.nominal.e_m;
+        let [mx, my] = self.dev.mount;
+        let [tx, ty] = self.dev.mount_tilt;
+        // The tool axis tilted by tx about x and ty about y: its point e below the clamp moves
+        // by e·(ty, −tx) (small angles).
+        Vector3::new(mx + e * ty, my - e * tx, e) + self.dev.dt
     }
 
     /// l_i.
@@ -200,11 +245,16 @@ mod tests {
             ..u.clone()
         });
         assert_ne!(d, other);
+        // ISO 2768-fH: 0.15 mm at R and L, 0.1 mm at r and the switch, 4 mrad of tilt.
         for i in 0..3 {
-            assert!(d.db[i].amax() <= 0.02e-3 && d.dl[i].abs() <= 0.02e-3);
-            assert!(d.tilt[i][0].abs() <= 0.5e-3 && d.dq[i].abs() <= 0.02e-3);
+            assert!(d.db[i].amax() <= 0.15e-3 && d.dl[i].abs() <= 0.15e-3);
+            assert!(d.da[i].amax() <= 0.1e-3 && d.dq[i].abs() <= 0.1e-3);
+            assert!(d.tilt[i][0].abs() <= 4e-3);
         }
-        assert!(d.dt.amax() <= 0.1e-3);
+        assert!(d.dt.amax() <= 0.1e-3 && d.mount[0].abs() <= 0.1e-3);
+        assert!(d.mount_tilt[1].abs() <= 4e-3);
+        // Some draw uses most of its band (42 draws: the largest |z| is about 2.3 sd).
+        assert!(d.db.iter().any(|b| b.amax() > 0.05e-3), "{d:?}");
         assert!(Deviations::draw(&u.ideal()).is_zero());
     }
 

@@ -19,7 +19,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 pub use crate::actuators::slider::DriveParams;
-use crate::actuators::slider::SliderDrives;
+use crate::actuators::slider::{DriveTrain, SliderDrives};
 
 /// Angular support of the passive 3-RRR+C mechanism (modelled by its effect, see models/README):
 /// rotation of the platform about the base's x and y axes is locked, rotation about the tool
@@ -59,6 +59,8 @@ pub struct HandheldWorld {
     base_link_mass: f64,
     /// The slider drives (their limits and realised velocities).
     drives: SliderDrives,
+    /// The drive train between each motor's encoder and its slider.
+    train: DriveTrain,
     total_mass: f64,
     /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
     deflection: Vector3<f64>,
@@ -218,6 +220,7 @@ impl HandheldWorld {
             geometry: *geometry,
             base_link_mass,
             drives: SliderDrives::new(*drive),
+            train: DriveTrain::default(),
             total_mass,
             deflection: Vector3::zeros(),
             mech,
@@ -314,6 +317,17 @@ impl HandheldWorld {
         self.mech.slider_positions()
     }
 
+    /// Where the motors' encoders put the sliders (m, before quantisation): the sliders'
+    /// positions through the drive train ([`DriveTrain`]).
+    pub fn motor_positions(&self) -> Vector3<f64> {
+        self.train.motor_positions(&self.mech.slider_positions())
+    }
+
+    /// Replaces the drive train between the motors and the sliders.
+    pub fn set_drive_train(&mut self, train: DriveTrain) {
+        self.train = train;
+    }
+
     /// Burr centre in the world: where the rigid mechanism puts it, plus its deflection under
     /// the cutting force ([`Self::set_deflection`]).
     pub fn burr_centre(&self) -> Point3<f64> {
@@ -364,6 +378,7 @@ impl HandheldWorld {
     /// its command within its speed and acceleration limits.
     pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
         let v = self.drives.realise(v_cmd, dt);
+        let v = self.train.slider_velocities(&v, dt);
         self.mech
             .set_drive_velocities(&v, self.drives.params.velocity_gain_n_s_m);
     }
