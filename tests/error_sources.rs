@@ -505,3 +505,71 @@ fn a_homing_moves_the_burr_by_the_zeros_it_leaves() {
         );
     }
 }
+
+#[test]
+fn a_ball_joint_driven_past_its_range_stops_at_it_in_both_solvers() {
+    let g = HandheldGeometry::paper_optimum();
+    // 20 mm sideways: limb 1's links would turn by about 25° (within the stroke).
+    let p =
+        Vector3::from(controller::handheld::PAPER_TARGET_CENTRE_M) + Vector3::new(20e-3, 0.0, 0.0);
+    let q = controller::handheld::ik(&g, &p).unwrap();
+    assert!(q.iter().all(|x| (0.0..=g.stroke_m).contains(x)), "{q}");
+    let worst = |range_deg: f64, backend: surgbench::world::Backend| {
+        let mut m = ideal_with(|u| u.swivel_range_deg = range_deg);
+        m.solver.backend = backend;
+        let mut b = Bench::new(&m, 1).unwrap();
+        b.move_to(&q);
+        b.robot()
+            .swivel_angles()
+            .unwrap()
+            .into_iter()
+            .fold(0.0, f64::max)
+            .to_degrees()
+    };
+    for backend in [
+        surgbench::world::Backend::Reduced,
+        surgbench::world::Backend::Rapier,
+    ] {
+        let free = worst(45.0, backend);
+        assert!(
+            free > 20.0,
+            "{backend:?}: without a stop the links turn {free}°"
+        );
+        let stopped = worst(15.0, backend);
+        assert!(
+            (stopped - 15.0).abs() < 0.05,
+            "{backend:?}: driven past 15° the links stop at {stopped}°"
+        );
+    }
+}
+
+#[test]
+fn the_workspace_experiment_reports_the_binding_limit_per_end() {
+    use surgbench::experiment::workspace::{self, Binding};
+    let m = Model::compile(&common::load("paper_assisted.toml")).unwrap();
+    let r = workspace::run(&m, 1).unwrap();
+    let binding = |axis: usize| r.axes[axis].ends.clone().map(|e| e.binding);
+    // The sideways ends are the ball joints' 15° stops, the axial ones the sliders' stroke.
+    assert_eq!(binding(0), [Binding::Swivel; 2], "{:?}", r.axes[0]);
+    assert_eq!(binding(1), [Binding::Swivel; 2], "{:?}", r.axes[1]);
+    assert_eq!(binding(2), [Binding::Stroke; 2], "{:?}", r.axes[2]);
+    // Measured at the commit that added the stops: x 25.4, y 25.1 mm (44.7 and 41.8 without).
+    assert!(
+        (20.0..30.0).contains(&r.axes[0].true_range_mm),
+        "{}",
+        r.axes[0].true_range_mm
+    );
+    // Without the stops (a 45° range) the sideways ends are the strokes again, farther out.
+    let mut wide = m.clone();
+    wide.parts.unit.swivel_range_deg = 45.0;
+    let r = workspace::run(&wide, 1).unwrap();
+    assert_eq!(
+        r.axes[0].ends.clone().map(|e| e.binding),
+        [Binding::Stroke; 2]
+    );
+    assert!(
+        r.axes[0].true_range_mm > 40.0,
+        "{}",
+        r.axes[0].true_range_mm
+    );
+}

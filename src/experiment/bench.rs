@@ -76,6 +76,11 @@ impl<'a> Bench<'a> {
         self.plant.robot.burr_in_base().coords
     }
 
+    /// The robot's world (its link poses, its joints' swivels).
+    pub fn robot(&self) -> &crate::world::handheld::HandheldWorld {
+        &self.plant.robot
+    }
+
     /// The base's pose in the world (the tracker's frame).
     pub fn base_pose(&self) -> nalgebra::Isometry3<f64> {
         self.plant.robot.base_pose()

@@ -51,6 +51,115 @@ pub struct UnitArgs {
 pub struct WorkspaceArgs {
     #[command(flatten)]
     unit: UnitArgs,
+    /// Units (unit seeds from the scenario's on): per-unit ranges and the binding limits
+    /// tallied.
+    #[arg(long, default_value_t = 1)]
+    units: u32,
+}
+
+/// One unit's ranges (`experiment workspace --units N`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct UnitRanges {
+    /// The unit.
+    pub unit_seed: u64,
+    /// Per axis: the tracked and true ranges and what binds at each end.
+    pub axes: Vec<UnitAxis>,
+}
+
+/// One axis of one unit.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct UnitAxis {
+    /// "x", "y" or "z".
+    pub axis: String,
+    /// Tracked range (mm).
+    pub measured_range_mm: f64,
+    /// True range (mm).
+    pub true_range_mm: f64,
+    /// The binding limit at the − and + ends.
+    pub binding: [workspace::Binding; 2],
+}
+
+/// An axis over the units.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct AxisOverUnits {
+    /// "x", "y" or "z".
+    pub axis: String,
+    /// The tracked range's median and 5–95 % (mm).
+    pub measured_range_mm: crate::predict::stats::Interval,
+    /// The binding limits tallied, per end ("−" and "+"): how many units each binds.
+    pub binding_tally: [std::collections::BTreeMap<String, usize>; 2],
+}
+
+/// `experiment workspace`'s JSON: the first unit's report, and with `--units N` every unit's
+/// ranges and the axes over the units.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct WorkspaceReport {
+    /// The first unit.
+    #[serde(flatten)]
+    pub first: workspace::Report,
+    /// Every unit's ranges.
+    pub units: Vec<UnitRanges>,
+    /// The axes over the units.
+    pub over_units: Vec<AxisOverUnits>,
+}
+
+/// The workspace experiment on `units` units from `s`'s (tracker noise from `seed`).
+pub fn workspace_over_units(
+    s: &LoadedScenario,
+    units: u32,
+    seed: u64,
+) -> Result<WorkspaceReport, UserError> {
+    let first = s.scenario.unit.seed;
+    let reports: Vec<workspace::Report> = (0..units)
+        .into_par_iter()
+        .map(|k| {
+            let mut sk = s.clone();
+            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            workspace::run(&Model::compile(&sk)?, seed.wrapping_add(k as u64))
+        })
+        .collect::<Result<_, _>>()?;
+    let units_out: Vec<UnitRanges> = reports
+        .iter()
+        .map(|r| UnitRanges {
+            unit_seed: r.unit_seed,
+            axes: r
+                .axes
+                .iter()
+                .map(|a| UnitAxis {
+                    axis: a.axis.clone(),
+                    measured_range_mm: a.measured_range_mm,
+                    true_range_mm: a.true_range_mm,
+                    binding: [a.ends[0].binding, a.ends[1].binding],
+                })
+                .collect(),
+        })
+        .collect();
+    let over_units = (0..3)
+        .map(|i| {
+            let ranges: Vec<f64> = units_out
+                .iter()
+                .map(|u| u.axes[i].measured_range_mm)
+                .collect();
+            let tally = |end: usize| {
+                let mut t = std::collections::BTreeMap::new();
+                for u in &units_out {
+                    *t.entry(u.axes[i].binding[end].name().to_string())
+                        .or_insert(0) += 1;
+                }
+                t
+            };
+            AxisOverUnits {
+                axis: units_out[0].axes[i].axis.clone(),
+                measured_range_mm: crate::predict::stats::interval(&ranges),
+                binding_tally: [tally(0), tally(1)],
+            }
+        })
+        .collect();
+    Ok(WorkspaceReport {
+        first: reports.into_iter().next().expect("at least one unit"),
+        units: units_out,
+        over_units,
+    })
 }
 
 /// `experiment positioning`.
@@ -112,11 +221,17 @@ pub fn run(c: &ExperimentCommand) -> Result<(), UserError> {
 }
 
 fn run_workspace(a: &WorkspaceArgs) -> Result<(), UserError> {
-    let model = Model::compile(&load(&a.unit)?)?;
-    let r = workspace::run(&model, a.unit.seed)?;
-    if a.unit.json {
-        return print_json(&r);
+    if a.units == 0 || a.units > 1000 {
+        return Err(UserError::input(format!(
+            "--units: must be 1 ≤ x ≤ 1000 (got {})",
+            a.units
+        )));
     }
+    let report = workspace_over_units(&load(&a.unit)?, a.units, a.unit.seed)?;
+    if a.unit.json {
+        return print_json(&report);
+    }
+    let r = &report.first;
     crate::outln!(
         "workspace of unit {} (measured by the tracker)",
         r.unit_seed
@@ -151,6 +266,26 @@ fn run_workspace(a: &WorkspaceArgs) -> Result<(), UserError> {
         s.true_max_deviation_mm,
         s.frames
     );
+    if report.units.len() > 1 {
+        for x in &report.over_units {
+            let tally = |t: &std::collections::BTreeMap<String, usize>| {
+                t.iter()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            crate::outln!(
+                "over {} units, {} range (tracked): median {:.3} mm, 5–95 % {:.3}–{:.3} mm; binding at − {} / at + {}",
+                report.units.len(),
+                x.axis,
+                x.measured_range_mm.median,
+                x.measured_range_mm.p05,
+                x.measured_range_mm.p95,
+                tally(&x.binding_tally[0]),
+                tally(&x.binding_tally[1])
+            );
+        }
+    }
     Ok(())
 }
 

@@ -2,9 +2,15 @@
 //! limit and measured by the tracker (the range along x, y and z), then a sphere of radius 10 mm
 //! traced continuously and its deviation from the sphere measured.
 //!
-//! An axis limit is where the nominal IK first puts a slider at an end of its stroke (or a limb
-//! out of reach), searched along the axis from the home point (the paper's target centre). The
-//! tracker's measurement is the true burr position plus the unit's bias field there and one
+//! An axis limit is the farthest point along the axis from the home point (the paper's target
+//! centre) that the robot reaches, found by bisection to 1 µm with the robot moved in its world
+//! from home to each candidate: the first limit that binds is reported per end, one of
+//! * the nominal IK (a limb out of reach) or a slider's stroke (the command's slider positions);
+//! * a ball joint's swivel stop (`unit.swivel_range_deg`, a stop in either solver): the sliders
+//!   stall short of their command, a limb's links at their stop.
+//!
+//! Each end also reports the links' largest swivel there. (Link–link and link–platform
+//! interference is not checked yet.) The tracker's measurement is the true burr position plus the unit's bias field there and one
 //! frame's white noise (`[tracker]`); a range is the difference of two such measurements.
 //!
 //! The sphere is traced as a spiral from pole to pole (8 turns in 30 s, about 11 mm/s), commanded
@@ -39,6 +45,8 @@ pub struct AxisRange {
     pub measured_range_mm: f64,
     /// The true range (mm).
     pub true_range_mm: f64,
+    /// Each end: the limit that binds, the swivel and the clearance there.
+    pub ends: [End; 2],
 }
 
 /// The sphere trace.
@@ -71,38 +79,137 @@ pub struct Report {
     pub sphere: SphereTrace,
 }
 
-/// Why the nominal IK stops at `p` (None when it reaches it within the stroke).
-fn blocked(model: &Model, p: &Vector3<f64>) -> Option<String> {
-    let g = &model.geometry;
-    match controller::handheld::ik(g, p) {
-        Err(e) => Some(e.to_string()),
-        Ok(q) => (0..3).find_map(|i| {
-            if q[i] < 0.0 {
-                Some(format!("slider {} at q = 0", i + 1))
-            } else if q[i] > g.stroke_m {
-                Some(format!("slider {} at q = {} mm", i + 1, g.stroke_m * 1e3))
-            } else {
-                None
-            }
-        }),
+/// A limit that binds at an axis end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Binding {
+    /// The nominal IK cannot reach the point.
+    Reach,
+    /// A slider at an end of its stroke.
+    Stroke,
+    /// A ball joint at its swivel stop.
+    Swivel,
+    /// Nothing within the search's 50 mm.
+    Search,
+}
+
+impl Binding {
+    /// Every binding, in the order of the tally.
+    pub const ALL: [Binding; 4] = [
+        Binding::Reach,
+        Binding::Stroke,
+        Binding::Swivel,
+        Binding::Search,
+    ];
+
+    /// Its name as the JSON writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Binding::Reach => "reach",
+            Binding::Stroke => "stroke",
+            Binding::Swivel => "swivel",
+            Binding::Search => "search",
+        }
     }
 }
 
+/// What stops the robot at one axis end.
+#[derive(Clone, Debug, Serialize)]
+pub struct End {
+    /// The commanded limit relative to the home point (mm).
+    pub commanded_mm: f64,
+    /// The limit that binds.
+    pub binding: Binding,
+    /// In words.
+    pub detail: String,
+    /// The links' largest swivel from their home direction there (degrees).
+    pub max_swivel_deg: f64,
+}
+
+/// Whether the nominal IK reaches `p` within the stroke (the sphere trace's commands).
+fn commandable(model: &Model, p: &Vector3<f64>) -> bool {
+    let g = &model.geometry;
+    controller::handheld::ik(g, p).is_ok_and(|q| q.iter().all(|x| (0.0..=g.stroke_m).contains(x)))
+}
+
+/// A limb whose swivel is within this of its range (rad, 0.01°) is at its stop: the stop
+/// holds it there to the solver's precision, a free limb short of it is farther off (at the
+/// bisection's 1 µm, 0.001°).
+const AT_STOP_RAD: f64 = 1.75e-4;
+
+/// Why the robot of `bench` does not reach `p` (None when it does), moved there from home.
+fn blocked(
+    bench: &mut Bench<'_>,
+    model: &Model,
+    checks: &Checks,
+    p: &Vector3<f64>,
+) -> Option<(Binding, String)> {
+    let g = &model.geometry;
+    let q = match controller::handheld::ik(g, p) {
+        Err(e) => return Some((Binding::Reach, e.to_string())),
+        Ok(q) => q,
+    };
+    for i in 0..3 {
+        if q[i] < 0.0 {
+            return Some((Binding::Stroke, format!("slider {} at q = 0", i + 1)));
+        } else if q[i] > g.stroke_m {
+            return Some((
+                Binding::Stroke,
+                format!("slider {} at q = {} mm", i + 1, g.stroke_m * 1e3),
+            ));
+        }
+    }
+    bench.move_to(&controller::fixture::home_q(g));
+    bench.move_to(&q);
+    if let Some(a) = bench.robot().swivel_angles() {
+        let (i, worst) = a
+            .iter()
+            .enumerate()
+            .fold((0, 0.0f64), |b, (i, &x)| if x > b.1 { (i, x) } else { b });
+        if worst < checks.swivel_deg.to_radians() - AT_STOP_RAD {
+            return None;
+        }
+        return Some((
+            Binding::Swivel,
+            format!(
+                "limb {}'s ball joints at their {:.1}° stop ({:.2}°)",
+                i + 1,
+                checks.swivel_deg,
+                worst.to_degrees()
+            ),
+        ));
+    }
+    None
+}
+
+/// The world's checks beside the stroke: the swivel stops' range.
+struct Checks {
+    swivel_deg: f64,
+}
+
 /// The farthest reachable point along `dir` from `c` (m), and what stops it (bisection to 1 µm).
-fn limit(model: &Model, c: &Vector3<f64>, dir: &Vector3<f64>) -> (f64, String) {
+fn limit(
+    bench: &mut Bench<'_>,
+    model: &Model,
+    checks: &Checks,
+    c: &Vector3<f64>,
+    dir: &Vector3<f64>,
+) -> (f64, Binding, String) {
     let (mut lo, mut hi) = (0.0, 0.05);
-    if blocked(model, &(c + dir * hi)).is_none() {
-        return (hi, "the search's 50 mm".into());
+    if blocked(bench, model, checks, &(c + dir * hi)).is_none() {
+        return (hi, Binding::Search, "the search's 50 mm".into());
     }
     while hi - lo > 1e-6 {
         let mid = 0.5 * (lo + hi);
-        if blocked(model, &(c + dir * mid)).is_none() {
+        if blocked(bench, model, checks, &(c + dir * mid)).is_none() {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    (lo, blocked(model, &(c + dir * hi)).unwrap_or_default())
+    let (b, why) =
+        blocked(bench, model, checks, &(c + dir * hi)).unwrap_or((Binding::Search, String::new()));
+    (lo, b, why)
 }
 
 /// Runs the experiment on the unit of `model`; the tracker's frame noise comes from `seed`.
@@ -120,25 +227,39 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     };
     let c = Vector3::from(PAPER_TARGET_CENTRE_M);
     let home = controller::fixture::home_q(&model.geometry);
+    let checks = Checks {
+        swivel_deg: model.parts.unit.swivel_range_deg,
+    };
     let mut axes = Vec::new();
     for (a, name) in ["x", "y", "z"].iter().enumerate() {
         let mut ends = Vec::new();
         for sign in [-1.0, 1.0] {
             let dir = Vector3::from_fn(|i, _| if i == a { sign } else { 0.0 });
-            let (s, why) = limit(model, &c, &dir);
+            let (s, binding, why) = limit(&mut bench, model, &checks, &c, &dir);
             let q = controller::handheld::ik(&model.geometry, &(c + dir * s))
                 .map_err(|e| UserError::input(format!("workspace: {e}")))?;
             bench.move_to(&home);
             let truth = bench.move_to(&q);
             let measured = track(&bench, &truth);
-            ends.push((sign * s, why, truth, measured));
+            let swivel = bench
+                .robot()
+                .swivel_angles()
+                .map_or(0.0, |x| x.into_iter().fold(0.0, f64::max).to_degrees());
+            let end = End {
+                commanded_mm: sign * s * 1e3,
+                binding,
+                detail: why,
+                max_swivel_deg: swivel,
+            };
+            ends.push((end, truth, measured));
         }
         axes.push(AxisRange {
             axis: name.to_string(),
-            commanded_mm: [ends[0].0 * 1e3, ends[1].0 * 1e3],
-            limited_by: [ends[0].1.clone(), ends[1].1.clone()],
-            measured_range_mm: (ends[1].3[a] - ends[0].3[a]) * 1e3,
-            true_range_mm: (ends[1].2[a] - ends[0].2[a]) * 1e3,
+            commanded_mm: [ends[0].0.commanded_mm, ends[1].0.commanded_mm],
+            limited_by: [ends[0].0.detail.clone(), ends[1].0.detail.clone()],
+            measured_range_mm: (ends[1].2[a] - ends[0].2[a]) * 1e3,
+            true_range_mm: (ends[1].1[a] - ends[0].1[a]) * 1e3,
+            ends: [ends[0].0.clone(), ends[1].0.clone()],
         });
     }
     // The sphere: a pole-to-pole spiral, commanded every controller tick.
@@ -163,7 +284,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let mut last_q = start;
     for k in 0..ticks {
         let p = point(k as f64 * dt);
-        let ok = blocked(model, &p).is_none();
+        let ok = commandable(model, &p);
         if let (true, Ok(q)) = (ok, controller::handheld::ik(&model.geometry, &p)) {
             reached += 1;
             last_q = q;

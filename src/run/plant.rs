@@ -140,6 +140,11 @@ impl Plant {
             crate::compile::model::model_error(model.file(), "robot.urdf", &model.robot_urdf, e)
         })?;
         robot.set_drive_train(train);
+        robot.set_swivel_stops(crate::world::stops::SwivelStops::new(
+            model.truth,
+            &controller::fixture::home_q(&model.geometry),
+            model.parts.unit.swivel_range_deg.to_radians(),
+        ));
         let p = &model.parts;
         Ok(Plant {
             robot,

@@ -233,6 +233,10 @@ pub struct UnitSection {
     /// the paper's transverse links exist to remove it (docs/references.md §2), so only a
     /// residual is left.
     pub ball_play_mm: f64,
+    /// Each ball joint's swivel range (degrees, a cone about the link's home direction): a
+    /// stop in both solvers. Default 15°: a DIN 71802 angle joint with its safety clip (18°
+    /// without), the γ_max of the paper's design analysis (docs/references.md §2, §7).
+    pub swivel_range_deg: f64,
     /// Stiffness (N/mm) of the tool at the burr, against the cutting force. Default 500 N/mm:
     /// the 2.35 mm handpiece shank as a steel cantilever over its 12 mm exposed length,
     /// 3EI/l³ = 5.2e5 N/m; the handpiece's bearings and the clamp are softer, hence the prior's
@@ -254,6 +258,7 @@ impl Default for UnitSection {
             gearhead_backlash_deg: 0.5,
             homing_repeatability_mm: 0.005,
             ball_play_mm: 0.002,
+            swivel_range_deg: 15.0,
             tool_stiffness_n_per_mm: 500.0,
         }
     }
@@ -274,6 +279,8 @@ impl UnitSection {
             gearhead_backlash_deg: 0.0,
             homing_repeatability_mm: 0.0,
             ball_play_mm: 0.0,
+            // The joints' range is the mechanism's, not an error: the ideal unit has it too.
+            swivel_range_deg: self.swivel_range_deg,
             // 0 marks the rigid tool of the ideal world (the key's own range starts at 1).
             tool_stiffness_n_per_mm: 0.0,
         }
@@ -335,6 +342,7 @@ impl UnitSection {
         p.num(&BACKLASH, self.gearhead_backlash_deg);
         p.num(&HOMING_REPEATABILITY, self.homing_repeatability_mm);
         p.num(&BALL_PLAY, self.ball_play_mm);
+        p.num(&SWIVEL, self.swivel_range_deg);
         p.num(&TOOL_STIFFNESS, self.tool_stiffness_n_per_mm);
         p
     }
@@ -423,6 +431,7 @@ pub const KEYS: &[Key] = &[
     BACKLASH,
     HOMING_REPEATABILITY,
     BALL_PLAY,
+    SWIVEL,
     TOOL_STIFFNESS,
     PIVOT,
     PROBE,
@@ -520,6 +529,14 @@ const BALL_PLAY: Key = Key::number(
     closed(0.0),
     closed(0.1),
     "the transverse links remove the play (docs/references.md §2); 0.1 mm is an unpreloaded worn joint",
+);
+const SWIVEL: Key = Key::number(
+    "unit.swivel_range_deg",
+    "°",
+    "15",
+    closed(5.0),
+    closed(45.0),
+    "DIN 71802 angle joints swivel about 15° with the safety clip, 18° without (docs/references.md §7); below 5° the mechanism hardly moves, 45° is past any ball joint sold",
 );
 const TOOL_STIFFNESS: Key = Key::number(
     "unit.tool_stiffness_n_per_mm",
@@ -639,6 +656,14 @@ pub const PRIORS: &[Prior] = &[
         log: false,
         choices: &[],
         source: "taken up by the transverse links (docs/references.md §2), up to half the smallest catalogued radial clearance class's top (C2: 40 µm)",
+    },
+    Prior {
+        key: "unit.swivel_range_deg",
+        lo: 15.0,
+        hi: 18.0,
+        log: false,
+        choices: &[],
+        source: "DIN 71802 angle joints: about 15° with the safety clip, 18° without",
     },
     Prior {
         key: "unit.tool_stiffness_n_per_mm",

@@ -20,6 +20,7 @@ use std::path::Path;
 
 pub use crate::actuators::slider::DriveParams;
 use crate::actuators::slider::{DriveTrain, SliderDrives};
+use crate::world::stops::SwivelStops;
 
 /// Angular support of the passive 3-RRR+C mechanism (modelled by its effect, see models/README):
 /// rotation of the platform about the base's x and y axes is locked, rotation about the tool
@@ -61,6 +62,8 @@ pub struct HandheldWorld {
     drives: SliderDrives,
     /// The drive train between each motor's encoder and its slider.
     train: DriveTrain,
+    /// The ball joints' swivel stops.
+    stops: Option<SwivelStops>,
     total_mass: f64,
     /// The burr's deflection from its rigid place (tool compliance, joint play; m, world).
     deflection: Vector3<f64>,
@@ -221,6 +224,7 @@ impl HandheldWorld {
             base_link_mass,
             drives: SliderDrives::new(*drive),
             train: DriveTrain::default(),
+            stops: None,
             total_mass,
             deflection: Vector3::zeros(),
             mech,
@@ -323,6 +327,16 @@ impl HandheldWorld {
         self.train.motor_positions(&self.mech.slider_positions())
     }
 
+    /// Sets the ball joints' swivel stops ([`SwivelStops`]; None: no stop).
+    pub fn set_swivel_stops(&mut self, stops: Option<SwivelStops>) {
+        self.stops = stops;
+    }
+
+    /// Each limb's swivel from its home direction now (rad), where the stops are set.
+    pub fn swivel_angles(&self) -> Option<[f64; 3]> {
+        self.stops.as_ref()?.angles(&self.mech.slider_positions())
+    }
+
     /// Replaces the drive train between the motors and the sliders.
     pub fn set_drive_train(&mut self, train: DriveTrain) {
         self.train = train;
@@ -378,7 +392,10 @@ impl HandheldWorld {
     /// its command within its speed and acceleration limits.
     pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
         let v = self.drives.realise(v_cmd, dt);
-        let v = self.train.slider_velocities(&v, dt);
+        let mut v = self.train.slider_velocities(&v, dt);
+        if let Some(stops) = &self.stops {
+            v = stops.limit(&self.mech.slider_positions(), &v, dt);
+        }
         self.mech
             .set_drive_velocities(&v, self.drives.params.velocity_gain_n_s_m);
     }

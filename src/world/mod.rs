@@ -30,6 +30,7 @@ pub mod handheld;
 pub mod master;
 pub mod reduced;
 pub mod reduced_arm;
+pub mod stops;
 
 use crate::convert::{pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
 use crate::models::{self, LoopJointKind, UrdfExtensions};

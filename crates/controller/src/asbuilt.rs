@@ -251,6 +251,13 @@ impl AsBuilt {
         Ok((inv, d))
     }
 
+    /// The link vectors d_i = P + c_i − q_i u_i at q (P by [`AsBuilt::fk`]). Errors as
+    /// [`AsBuilt::fk`].
+    pub fn link_vectors(&self, q: &Vector3<f64>) -> Result<[Vector3<f64>; 3], KinematicsError> {
+        let p = self.fk(q)?;
+        Ok(std::array::from_fn(|i| self.limbs[i].link(&p, q[i])))
+    }
+
     /// dP/dq (3×3) at q (implicit function theorem): with F_i = |d_i|² − l_i²,
     /// ∂F/∂P = 2D (rows d_iᵀ) and ∂F_i/∂q_i = −2 d_i·u_i, so dP/dq = D⁻¹ diag(d_i·u_i).
     /// Errors as [`AsBuilt::fk`].
