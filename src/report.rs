@@ -39,6 +39,20 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
             r.safety_crossings,
             loop_um
         );
+        for x in &r.runs {
+            if let Some(n) = &x.near_interference {
+                let _ = writeln!(
+                    out,
+                    "  seed {}: {} and {} came within {:.2} mm of each other at t = {:.2} s (interference margin {} mm)",
+                    x.seed,
+                    n.between[0],
+                    n.between[1],
+                    n.clearance_mm,
+                    n.t_s,
+                    crate::run::observe::INTERFERENCE_MARGIN_MM
+                );
+            }
+        }
         if let Some(t) = &r.as_tracked {
             let _ = writeln!(
                 out,

@@ -573,3 +573,34 @@ fn the_workspace_experiment_reports_the_binding_limit_per_end() {
         r.axes[0].true_range_mm
     );
 }
+
+#[test]
+fn the_links_clear_the_platform_at_home_and_touch_it_when_pushed_into_it() {
+    let m = Model::compile(&common::load("paper_assisted.toml")).unwrap();
+    let check = m.interference.clone().unwrap();
+    let b = Bench::new(&m, 1).unwrap();
+    let pose = |n: &str| b.robot().link_pose(n);
+    // At home the nearest pair is a link under the platform's overhang, 2.9 mm below it (the
+    // link's last 6 mm are its joint's; the disc reaches 5 mm past the ball circle).
+    let c = check.clearance(&pose).unwrap();
+    assert!(
+        c.between[1] == "platform" && c.between[0].starts_with("link_"),
+        "{c:?}"
+    );
+    assert!((2.5e-3..3.3e-3).contains(&c.distance_m), "{c:?}");
+    // Within a 1 mm margin: nothing.
+    assert_eq!(check.nearest(&pose, 1e-3).unwrap(), None);
+    // The platform lowered 3 mm towards the sliders along the base's z: the disc reaches the
+    // links.
+    let lowered = |n: &str| {
+        let p = b.robot().link_pose(n)?;
+        if n == "platform" {
+            let base = b.robot().base_pose();
+            Some(nalgebra::Translation3::from(base.rotation * Vector3::new(0.0, 0.0, -3e-3)) * p)
+        } else {
+            Some(p)
+        }
+    };
+    let c = check.clearance(&lowered).unwrap();
+    assert_eq!(c.distance_m, 0.0, "{c:?}");
+}

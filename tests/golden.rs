@@ -85,11 +85,13 @@ fn shipped_scenarios_print_their_golden_metrics() {
 #[test]
 fn the_ideal_world_keeps_every_earlier_metric() {
     /// Metrics added since the ideal goldens were written.
-    const LATER: [&str; 4] = [
+    const LATER: [&str; 6] = [
         "errors_as_tracked",
         "as_tracked",
         "tremor_attenuation_db",
         "max_joint_errors",
+        "max_swivel_deg",
+        "near_interference",
     ];
     fn strip(v: serde_json::Value) -> serde_json::Value {
         use serde_json::Value;

@@ -213,6 +213,8 @@ pub struct Model {
     pub truth: AsBuilt,
     /// The kinematics the controller assumes: nominal, or identified (`robot.calibration`).
     pub kinematics: Kinematics,
+    /// The interference check of the robot's links (shared by the repetitions).
+    pub interference: Option<std::sync::Arc<crate::world::interference::Interference>>,
 }
 
 impl Model {
@@ -255,6 +257,10 @@ impl Model {
                 Urdf::load(&path).map_err(|e| model_error(&s.file, "unit", &path, e))?
             }
         };
+        let interference = Some(std::sync::Arc::new(
+            crate::world::interference::Interference::from_urdf(&robot)
+                .map_err(|e| model_error(&s.file, "robot.urdf", &s.urdf_path, e))?,
+        ));
         let truth = built.map_or_else(|| AsBuilt::nominal(&geometry), |b| b.kinematics());
         let kinematics = s
             .calibration
@@ -359,6 +365,7 @@ impl Model {
             built,
             truth,
             kinematics,
+            interference,
         })
     }
 

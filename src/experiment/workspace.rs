@@ -7,10 +7,12 @@
 //! from home to each candidate: the first limit that binds is reported per end, one of
 //! * the nominal IK (a limb out of reach) or a slider's stroke (the command's slider positions);
 //! * a ball joint's swivel stop (`unit.swivel_range_deg`, a stop in either solver): the sliders
-//!   stall short of their command, a limb's links at their stop.
+//!   stall short of their command, a limb's links at their stop;
+//! * interference: two links of different limbs, or a link and the platform or the tool, touch
+//!   (their collision meshes' clearance by parry, [`crate::world::interference`]).
 //!
-//! Each end also reports the links' largest swivel there. (Link–link and link–platform
-//! interference is not checked yet.) The tracker's measurement is the true burr position plus the unit's bias field there and one
+//! Each end also reports the links' largest swivel and the nearest pair's clearance there. The
+//! tracker's measurement is the true burr position plus the unit's bias field there and one
 //! frame's white noise (`[tracker]`); a range is the difference of two such measurements.
 //!
 //! The sphere is traced as a spiral from pole to pole (8 turns in 30 s, about 11 mm/s), commanded
@@ -89,16 +91,19 @@ pub enum Binding {
     Stroke,
     /// A ball joint at its swivel stop.
     Swivel,
+    /// Two bodies touch.
+    Interference,
     /// Nothing within the search's 50 mm.
     Search,
 }
 
 impl Binding {
     /// Every binding, in the order of the tally.
-    pub const ALL: [Binding; 4] = [
+    pub const ALL: [Binding; 5] = [
         Binding::Reach,
         Binding::Stroke,
         Binding::Swivel,
+        Binding::Interference,
         Binding::Search,
     ];
 
@@ -108,6 +113,7 @@ impl Binding {
             Binding::Reach => "reach",
             Binding::Stroke => "stroke",
             Binding::Swivel => "swivel",
+            Binding::Interference => "interference",
             Binding::Search => "search",
         }
     }
@@ -124,6 +130,10 @@ pub struct End {
     pub detail: String,
     /// The links' largest swivel from their home direction there (degrees).
     pub max_swivel_deg: f64,
+    /// The nearest pair of bodies' clearance there (mm).
+    pub clearance_mm: f64,
+    /// The nearest pair.
+    pub nearest: [String; 2],
 }
 
 /// Whether the nominal IK reaches `p` within the stroke (the sphere trace's commands).
@@ -161,6 +171,14 @@ fn blocked(
     }
     bench.move_to(&controller::fixture::home_q(g));
     bench.move_to(&q);
+    if let Some(c) = checks.clearance(bench) {
+        if c.distance_m <= 0.0 {
+            return Some((
+                Binding::Interference,
+                format!("{} touches {}", c.between[0], c.between[1]),
+            ));
+        }
+    }
     if let Some(a) = bench.robot().swivel_angles() {
         let (i, worst) = a
             .iter()
@@ -182,9 +200,17 @@ fn blocked(
     None
 }
 
-/// The world's checks beside the stroke: the swivel stops' range.
+/// The world's checks beside the stroke: the swivel stops' range and the interference pairs.
 struct Checks {
     swivel_deg: f64,
+    interference: crate::world::interference::Interference,
+}
+
+impl Checks {
+    fn clearance(&self, bench: &Bench<'_>) -> Option<crate::world::interference::Clearance> {
+        let robot = bench.robot();
+        self.interference.clearance(&|name| robot.link_pose(name))
+    }
 }
 
 /// The farthest reachable point along `dir` from `c` (m), and what stops it (bisection to 1 µm).
@@ -229,6 +255,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let home = controller::fixture::home_q(&model.geometry);
     let checks = Checks {
         swivel_deg: model.parts.unit.swivel_range_deg,
+        interference: crate::world::interference::Interference::from_urdf(&model.robot)?,
     };
     let mut axes = Vec::new();
     for (a, name) in ["x", "y", "z"].iter().enumerate() {
@@ -245,11 +272,14 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
                 .robot()
                 .swivel_angles()
                 .map_or(0.0, |x| x.into_iter().fold(0.0, f64::max).to_degrees());
+            let near = checks.clearance(&bench);
             let end = End {
                 commanded_mm: sign * s * 1e3,
                 binding,
                 detail: why,
                 max_swivel_deg: swivel,
+                clearance_mm: near.as_ref().map_or(f64::INFINITY, |n| n.distance_m * 1e3),
+                nearest: near.map_or_else(Default::default, |n| n.between),
             };
             ends.push((end, truth, measured));
         }

@@ -58,6 +58,13 @@ pub struct RunResult {
     pub spindle_stopped_s: Option<f64>,
     /// Largest loop-closure error over the run (mm).
     pub max_loop_error_mm: f64,
+    /// The links' largest swivel from their home directions (degrees), checked at 20 Hz
+    /// (`unit.swivel_range_deg` is their stop).
+    pub max_swivel_deg: f64,
+    /// The nearest the links came to one another, the platform or the tool, when closer than
+    /// [`INTERFERENCE_MARGIN_MM`] (checked at 20 Hz; absent when never that close).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub near_interference: Option<NearInterference>,
     /// Largest error of every joint over the whole run (the positioning phase too), the worst
     /// joint of each kind.
     pub max_joint_errors: JointErrorReport,
@@ -329,6 +336,21 @@ impl<F: FnMut(&Frame<'_>)> Observer for F {
     }
 }
 
+/// A run reports the links' nearest approach when it comes closer than this (mm): the bench's
+/// choice, half a link's 2 mm radius.
+pub const INTERFERENCE_MARGIN_MM: f64 = 1.0;
+
+/// The nearest approach of two of the robot's bodies in a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct NearInterference {
+    /// Their clearance (mm; 0: they touch).
+    pub clearance_mm: f64,
+    /// The two bodies (URDF links).
+    pub between: [String; 2],
+    /// When (s).
+    pub t_s: f64,
+}
+
 /// The metrics observer: accumulates the run's [`RunResult`] from its frames.
 #[derive(Clone)]
 pub struct Metrics {
@@ -337,6 +359,13 @@ pub struct Metrics {
     path_len_m: f64,
     geometry: HandheldGeometry,
     max_loop: f64,
+    /// The interference check and its cadence (every so many steps).
+    interference: Option<(
+        std::sync::Arc<crate::world::interference::Interference>,
+        usize,
+    )>,
+    max_swivel: f64,
+    near: Option<NearInterference>,
     max_joints: crate::world::JointErrors,
     max_fk: f64,
     saturated: usize,
@@ -388,6 +417,9 @@ impl Metrics {
             path_len_m,
             geometry,
             max_loop: 0.0,
+            interference: None,
+            max_swivel: 0.0,
+            near: None,
             max_joints: Default::default(),
             max_fk: 0.0,
             saturated: 0,
@@ -408,6 +440,15 @@ impl Metrics {
                 ..TeleopTally::default()
             }),
         }
+    }
+
+    /// Checks the links' swivels and their interference every `every` steps.
+    pub fn enable_interference(
+        &mut self,
+        check: std::sync::Arc<crate::world::interference::Interference>,
+        every: usize,
+    ) {
+        self.interference = Some((check, every.max(1)));
     }
 
     /// Measures the errors as the tracker records them too, against a registered path of
@@ -482,6 +523,8 @@ impl Metrics {
             max_penetration_mm: self.safety.max_penetration_m() * 1e3,
             spindle_stopped_s: self.stopped_s,
             max_loop_error_mm: self.max_loop * 1e3,
+            max_swivel_deg: self.max_swivel.to_degrees(),
+            near_interference: self.near,
             max_joint_errors: JointErrorReport {
                 loops_mm: self.max_joints.loops_m * 1e3,
                 tree_mm: self.max_joints.tree_m * 1e3,
@@ -527,6 +570,25 @@ impl Observer for Metrics {
         let e = &f.burr_task;
         self.acc.add([e.x, e.y, e.z], self.path_len_m);
         self.max_loop = self.max_loop.max(f.loop_error);
+        if let Some((check, every)) = &self.interference {
+            if f.step.is_multiple_of(*every) {
+                if let Some(a) = f.world.swivel_angles() {
+                    self.max_swivel = a.into_iter().fold(self.max_swivel, f64::max);
+                }
+                let limit = self
+                    .near
+                    .as_ref()
+                    .map_or(INTERFERENCE_MARGIN_MM, |n| n.clearance_mm)
+                    * 1e-3;
+                if let Some(Some(c)) = check.nearest(&|name| f.world.link_pose(name), limit) {
+                    self.near = Some(NearInterference {
+                        clearance_mm: c.distance_m * 1e3,
+                        between: c.between,
+                        t_s: f.t,
+                    });
+                }
+            }
+        }
         self.max_joints = self.max_joints.max(f.world.joint_errors(f.loop_error));
         if let Ok(p_fk) = controller::handheld::fk(&self.geometry, &f.q) {
             self.max_fk = self

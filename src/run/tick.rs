@@ -34,6 +34,11 @@ pub const MAX_LOOP_ERROR_M: f64 = 1e-3;
 /// Physics steps between two progress reports.
 const PROGRESS_EVERY: usize = 250;
 
+/// The rate (Hz) at which a run checks its links' swivels and interference: the tracker's
+/// 20 Hz (a check costs about 0.2 ms; the links move by at most 1.2 mm between checks at the
+/// drives' 23.7 mm/s).
+const CHECK_HZ: f64 = 20.0;
+
 /// Watches the mechanisms after each step, through their seam ([`Mechanism`]): a solver that
 /// failed, a non-finite velocity, a body far from its start or open loops stop the run as
 /// diverged.
@@ -295,6 +300,12 @@ impl RunState {
             teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
             model.path_samples_expected,
         );
+        if let Some(check) = &model.interference {
+            metrics.enable_interference(
+                check.clone(),
+                (model.rates.physics_hz / CHECK_HZ).round() as usize,
+            );
+        }
         // The paper's protocol: the trajectory as the tracker records it (its frames of the base
         // and bone markers, the believed tool at the encoders' slider positions when the frame
         // was taken), against the registered path.

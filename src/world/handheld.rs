@@ -393,7 +393,7 @@ impl HandheldWorld {
     pub fn set_drive_velocities(&mut self, v_cmd: &Vector3<f64>, dt: f64) {
         let v = self.drives.realise(v_cmd, dt);
         let mut v = self.train.slider_velocities(&v, dt);
-        if let Some(stops) = &self.stops {
+        if let Some(stops) = &mut self.stops {
             v = stops.limit(&self.mech.slider_positions(), &v, dt);
         }
         self.mech

@@ -27,6 +27,7 @@
 //! them, and a spinning burr's cutting force is modelled ([`crate::bone`]) in either backend.
 
 pub mod handheld;
+pub mod interference;
 pub mod master;
 pub mod reduced;
 pub mod reduced_arm;

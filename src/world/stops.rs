@@ -23,6 +23,10 @@ pub struct SwivelStops {
     cos_max: f64,
     /// γ_max (rad).
     max_rad: f64,
+    /// Where the swivels were last computed: the slider positions, the largest swivel there
+    /// (rad) and a bound on its rate per slider travel there (rad/m). Until the bound can reach
+    /// the stop, [`SwivelStops::limit`] needs no kinematics.
+    cache: Option<(Vector3<f64>, f64, f64)>,
 }
 
 impl SwivelStops {
@@ -35,6 +39,7 @@ impl SwivelStops {
             home: d.map(|v| v.normalize()),
             cos_max: gamma_max_rad.cos(),
             max_rad: gamma_max_rad,
+            cache: None,
         })
     }
 
@@ -55,7 +60,14 @@ impl SwivelStops {
 
     /// The slider velocities `v` (m/s) with what would take a limb past its stop within `dt`
     /// at positions `q` removed: unchanged (bit for bit) when no limb would pass it.
-    pub fn limit(&self, q: &Vector3<f64>, v: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    pub fn limit(&mut self, q: &Vector3<f64>, v: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+        if let Some((qc, worst, rate)) = self.cache {
+            // The swivel moves by at most `rate` per metre of slider travel (twice the rate at
+            // the cached point: the mechanism's Jacobian changes little over millimetres).
+            if worst + rate * ((q - qc).norm() + v.norm() * dt) < self.max_rad {
+                return *v;
+            }
+        }
         let (Ok(d), Ok(jac)) = (self.kin.link_vectors(q), self.kin.jacobian(q)) else {
             return *v;
         };
@@ -72,6 +84,22 @@ impl SwivelStops {
             rows[i] = dd.transpose() * self.home[i] / l;
             cos[i] = d[i].dot(&self.home[i]) / l;
         }
+        // The cache: the largest swivel here and twice the largest rate of any link's
+        // direction per slider travel (|(J − u eᵀ)| / l, which bounds the swivel's rate).
+        let worst = cos
+            .iter()
+            .map(|c| c.clamp(-1.0, 1.0).acos())
+            .fold(0.0, f64::max);
+        let rate = (0..3)
+            .map(|i| {
+                let mut dd = jac;
+                for k in 0..3 {
+                    dd[(k, i)] -= self.kin.limbs[i].u[k];
+                }
+                dd.norm() / self.kin.limbs[i].l
+            })
+            .fold(0.0, f64::max);
+        self.cache = Some((*q, worst, 2.0 * rate));
         // Active set: a limb that would end the step beyond its stop is held at it.
         let mut active = [false; 3];
         let mut out = *v;
@@ -122,7 +150,7 @@ mod tests {
         let g = HandheldGeometry::paper_optimum();
         let kin = AsBuilt::nominal(&g);
         let home = controller::fixture::home_q(&g);
-        let stops = SwivelStops::new(kin, &home, 15f64.to_radians()).unwrap();
+        let mut stops = SwivelStops::new(kin, &home, 15f64.to_radians()).unwrap();
         assert!(stops.angles(&home).unwrap().iter().all(|a| a.abs() < 1e-7));
         // Slider 1 down, the others up: the platform moves sideways and limb 1 turns.
         let v = Vector3::new(-5e-3, 5e-3, 5e-3);
