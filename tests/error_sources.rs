@@ -604,3 +604,29 @@ fn the_links_clear_the_platform_at_home_and_touch_it_when_pushed_into_it() {
     let c = check.clearance(&lowered).unwrap();
     assert_eq!(c.distance_m, 0.0, "{c:?}");
 }
+
+#[test]
+fn the_base_s_datum_features_move_every_measured_point_by_their_frame() {
+    let m = Model::compile(&ideal(1.0)).unwrap();
+    let k = m.kinematics;
+    let run = |datum: nalgebra::Isometry3<f64>| {
+        positioning::run_unit_with(&m, &k, 0.0, &datum, 1)
+            .unwrap()
+            .summary
+    };
+    let exact = run(nalgebra::Isometry3::identity());
+    // The features 0.1 mm off along x: every point measured 0.1 mm off.
+    let shifted = run(nalgebra::Isometry3::translation(1e-4, 0.0, 0.0));
+    assert!(
+        (shifted.mean_ap_mm - 0.1).abs() < exact.max_ap_mm + 1e-3,
+        "{shifted:?}"
+    );
+    assert!(shifted.max_ap_mm - shifted.min_ap_mm < 2.0 * exact.max_ap_mm + 1e-3);
+    // The face tilted 1 mrad about x: the targets, 171–185 mm above it, move by z · 1 mrad.
+    let tilted = run(nalgebra::Isometry3::rotation(Vector3::new(1e-3, 0.0, 0.0)));
+    assert!(
+        (tilted.mean_ap_mm - 0.178).abs() < 0.01,
+        "a 1 mrad tilt gave mean A_p {} mm",
+        tilted.mean_ap_mm
+    );
+}

@@ -176,6 +176,10 @@ pub struct PositioningArgs {
     /// Write a PNG of the units' A_p here.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Also run each error source alone over the same units: which one dominates A_p and its
+    /// variation over the points.
+    #[arg(long)]
+    sensitivity: bool,
 }
 
 /// `experiment calibration`.
@@ -314,6 +318,59 @@ pub fn positioning_over_units(
         .collect()
 }
 
+/// Each error source of the positioning experiment alone ([`positioning::SOURCES`]) over
+/// `units` units from `s`'s: a unit's mean A_p and its spread over P1–P8.
+pub fn positioning_sensitivity(
+    s: &LoadedScenario,
+    units: u32,
+    cmm_sd_mm: f64,
+    seed: u64,
+) -> Result<Vec<positioning::SourceEffect>, UserError> {
+    let first = s.scenario.unit.seed;
+    let per_unit: Vec<Vec<positioning::UnitResult>> = (0..units)
+        .into_par_iter()
+        .map(|k| {
+            let mut sk = s.clone();
+            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            let full = Model::compile(&sk)?;
+            let mut si = sk.clone();
+            si.scenario.world = crate::sources::WorldKind::Ideal;
+            let ideal = Model::compile(&si)?;
+            (0..positioning::SOURCES.len())
+                .map(|src| {
+                    let (m, datum, cmm) = positioning::source_model(&full, &ideal, src, cmm_sd_mm)?;
+                    positioning::run_unit_with(
+                        &m,
+                        &m.kinematics,
+                        cmm,
+                        &datum,
+                        seed.wrapping_add(k as u64),
+                    )
+                })
+                .collect()
+        })
+        .collect::<Result<_, UserError>>()?;
+    Ok(positioning::SOURCES
+        .iter()
+        .enumerate()
+        .map(|(src, name)| {
+            let col = |f: &dyn Fn(&positioning::Summary) -> f64| {
+                crate::predict::stats::interval(
+                    &per_unit
+                        .iter()
+                        .map(|u| f(&u[src].summary))
+                        .collect::<Vec<_>>(),
+                )
+            };
+            positioning::SourceEffect {
+                source: name.to_string(),
+                mean_ap_mm: col(&|x| x.mean_ap_mm),
+                spread_mm: col(&|x| x.max_ap_mm - x.min_ap_mm),
+            }
+        })
+        .collect())
+}
+
 fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
     check_cmm(a.cmm_sd_mm)?;
     if a.units == 0 || a.units > 1000 {
@@ -330,6 +387,11 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
     };
     let results = positioning_over_units(&s, a.units, a.cmm_sd_mm, a.unit.seed)?;
     let first = &results[0];
+    let sensitivity = if a.sensitivity {
+        positioning_sensitivity(&s, a.units, a.cmm_sd_mm, a.unit.seed)?
+    } else {
+        Vec::new()
+    };
     let report = positioning::Report {
         points: first.points.clone(),
         summary: first.summary,
@@ -337,6 +399,8 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
         requirement_mm: positioning::REQUIREMENT_MM,
         cmm_sd_mm: a.cmm_sd_mm,
         kinematics: kinematics.into(),
+        over_units: (results.len() > 1).then(|| positioning::OverUnits::of(&results)),
+        sensitivity,
     };
     if let Some(p) = &a.plot {
         positioning::plot(p, &report)
@@ -390,6 +454,36 @@ fn run_positioning(a: &PositioningArgs) -> Result<(), UserError> {
                 i.median,
                 i.p05,
                 i.p95
+            );
+        }
+        if let Some(o) = &report.over_units {
+            crate::outln!(
+                "over {} units, (max − min)/mean over P1–P8: median {:.2}, 5–95 % {:.2}–{:.2}; per target, A_p median (5–95 %) mm:",
+                o.units,
+                o.variation.median,
+                o.variation.p05,
+                o.variation.p95
+            );
+            for (name, i) in &o.points {
+                crate::outln!("  {name}: {:.4} ({:.4}–{:.4})", i.median, i.p05, i.p95);
+            }
+        }
+    }
+    if !report.sensitivity.is_empty() {
+        crate::outln!(
+            "each source alone over the same {} units (every other one off): a unit's mean A_p and its spread over P1–P8, median (5–95 %) mm",
+            a.units
+        );
+        for x in &report.sensitivity {
+            crate::outln!(
+                "  {:<34} mean {:.4} ({:.4}–{:.4})  spread {:.4} ({:.4}–{:.4})",
+                x.source,
+                x.mean_ap_mm.median,
+                x.mean_ap_mm.p05,
+                x.mean_ap_mm.p95,
+                x.spread_mm.median,
+                x.spread_mm.p05,
+                x.spread_mm.p95
             );
         }
     }

@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod calibration;
+pub mod cmm;
 pub mod command;
 pub mod positioning;
 pub mod workspace;

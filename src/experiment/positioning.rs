@@ -3,16 +3,22 @@
 //! nominal one, or a calibration's) and measured by a coordinate-measuring machine (CMM);
 //! A_p = |commanded − mean of the measured points|.
 //!
-//! Each repetition starts from home (every slider at mid-stroke), as a repeated positioning
-//! test does. The CMM is modelled by its measurement noise: per-axis sd `cmm_sd_mm` (default
-//! 1 µm: a bridge CMM's few-µm class figure, docs/references.md §7, read as its 2σ), in the robot's base
-//! frame (the base's datum features taken as exactly registered).
+//! As the paper performs it: the robot is homed (its sliders set to zero by the homing
+//! procedure: where that leaves their zeros is the drive train's, [`crate::actuators::slider`]);
+//! the CMM establishes the base frame from probings of the base's structural features (its
+//! mounting face, bore and slot, [`super::cmm::establish_frame`]; where those sit against the
+//! mechanism is the unit's); each repetition starts from home (every slider at mid-stroke), as
+//! a repeated positioning test does; the CMM measures the burr's geometric centre as the centre
+//! of a sphere fitted to points probed on it ([`super::cmm::fit_burr`]), in the frame it
+//! established. Every probed point carries the CMM's noise: per-axis sd `cmm_sd_mm` (default
+//! 1 µm: a bridge CMM's few-µm class figure, docs/references.md §7, read as its 2σ).
 
 use super::bench::Bench;
 use crate::output::UserError;
+use crate::predict::stats::{interval, Interval};
 use crate::run::Model;
 use controller::fixture::Kinematics;
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use rand::SeedableRng;
 use serde::Serialize;
 
@@ -75,16 +81,32 @@ pub struct UnitResult {
 }
 
 /// Runs the experiment on the unit of `model`, commanding through `kinematics`; the CMM's noise
-/// comes from `seed`.
+/// and the homing come from `seed`.
 pub fn run_unit(
     model: &Model,
     kinematics: &Kinematics,
     cmm_sd_mm: f64,
     seed: u64,
 ) -> Result<UnitResult, UserError> {
+    let datum = model.built.map_or_else(Isometry3::identity, |b| b.datum());
+    run_unit_with(model, kinematics, cmm_sd_mm, &datum, seed)
+}
+
+/// [`run_unit`] with the base's datum frame `datum` (base frame) given.
+pub fn run_unit_with(
+    model: &Model,
+    kinematics: &Kinematics,
+    cmm_sd_mm: f64,
+    datum: &Isometry3<f64>,
+    seed: u64,
+) -> Result<UnitResult, UserError> {
     let mut bench = Bench::new(model, seed)?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut gauss = crate::disturbance::Gaussian::default();
+    let sd = cmm_sd_mm * 1e-3;
+    let mut noise = || gauss.vector3(&mut rng, sd);
+    let frame = super::cmm::establish_frame(datum, &mut noise);
+    let to_cmm = frame.inverse();
     let home = controller::fixture::home_q(&model.geometry);
     let mut points = Vec::new();
     for (name, t) in TARGETS_MM {
@@ -96,8 +118,8 @@ pub fn run_unit(
         for _ in 0..REPETITIONS {
             bench.move_to(&home);
             let p = bench.move_to(&q);
-            let noise = gauss.vector3(&mut rng, cmm_sd_mm * 1e-3);
-            measured.push(p + noise);
+            let c = super::cmm::fit_burr(&p, model.burr_radius_m, &mut noise);
+            measured.push((to_cmm * nalgebra::Point3::from(c)).coords);
         }
         let mean = measured.iter().sum::<Vector3<f64>>() / measured.len() as f64;
         let repeat = measured
@@ -137,6 +159,131 @@ pub struct Report {
     pub cmm_sd_mm: f64,
     /// Which kinematics the commands went through ("nominal" or "calibrated").
     pub kinematics: String,
+    /// The distributions over the units (more than one unit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_units: Option<OverUnits>,
+    /// Each error source alone, over the same units (`--sensitivity`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sensitivity: Vec<SourceEffect>,
+}
+
+/// A's distributions over the units: median, 5 and 95 %.
+#[derive(Clone, Debug, Serialize)]
+pub struct OverUnits {
+    /// The units.
+    pub units: usize,
+    /// Each target's A_p.
+    pub points: Vec<(String, Interval)>,
+    /// The largest A_p of a unit.
+    pub max_ap_mm: Interval,
+    /// A unit's mean A_p.
+    pub mean_ap_mm: Interval,
+    /// The smallest A_p of a unit.
+    pub min_ap_mm: Interval,
+    /// (max − min) / mean of a unit: how much A_p varies over P1–P8.
+    pub variation: Interval,
+}
+
+impl OverUnits {
+    /// The distributions of `results`.
+    pub fn of(results: &[UnitResult]) -> OverUnits {
+        let col =
+            |f: &dyn Fn(&UnitResult) -> f64| interval(&results.iter().map(f).collect::<Vec<_>>());
+        OverUnits {
+            units: results.len(),
+            points: TARGETS_MM
+                .iter()
+                .enumerate()
+                .map(|(i, (name, _))| (name.to_string(), col(&|r| r.points[i].ap_mm)))
+                .collect(),
+            max_ap_mm: col(&|r| r.summary.max_ap_mm),
+            mean_ap_mm: col(&|r| r.summary.mean_ap_mm),
+            min_ap_mm: col(&|r| r.summary.min_ap_mm),
+            variation: col(&|r| {
+                (r.summary.max_ap_mm - r.summary.min_ap_mm) / r.summary.mean_ap_mm.max(1e-12)
+            }),
+        }
+    }
+}
+
+/// One error source alone (every other one off) over the units.
+#[derive(Clone, Debug, Serialize)]
+pub struct SourceEffect {
+    /// The source.
+    pub source: String,
+    /// A unit's mean A_p with it alone (mm).
+    pub mean_ap_mm: Interval,
+    /// A unit's (max − min) A_p over P1–P8 with it alone (mm).
+    pub spread_mm: Interval,
+}
+
+/// The error sources of the experiment, as [`source_model`] switches them on one at a time.
+pub const SOURCES: [&str; 7] = [
+    "links and ball centres",
+    "slider axes",
+    "home switches",
+    "tool clamp and burr seating",
+    "datum features (the CMM's frame)",
+    "drive train and homing",
+    "CMM noise",
+];
+
+/// The model, datum and CMM noise with source `k` of [`SOURCES`] alone: the unit of `full`
+/// (the as-built model) with every other source off, built on `ideal` (the same scenario in
+/// the ideal world).
+pub fn source_model(
+    full: &Model,
+    ideal: &Model,
+    k: usize,
+    cmm_sd_mm: f64,
+) -> Result<(Model, Isometry3<f64>, f64), UserError> {
+    use crate::sources::unit::{BuiltGeometry, Deviations};
+    let mut m = ideal.clone();
+    let (mut datum, mut cmm) = (Isometry3::identity(), 0.0);
+    let dev = full.built.map(|b| b.dev).unwrap_or_else(Deviations::zero);
+    let mut part = Deviations::zero();
+    match k {
+        0 => {
+            part.db = dev.db;
+            part.da = dev.da;
+            part.dl = dev.dl;
+        }
+        1 => part.tilt = dev.tilt,
+        2 => part.dq = dev.dq,
+        3 => {
+            part.dt = dev.dt;
+            part.mount = dev.mount;
+            part.mount_tilt = dev.mount_tilt;
+        }
+        4 => datum = full.built.map_or_else(Isometry3::identity, |b| b.datum()),
+        5 => {
+            let (u, f) = (&mut m.parts.unit, &full.parts.unit);
+            u.screw_class = f.screw_class;
+            u.screw_play_mm = f.screw_play_mm;
+            u.gearhead_backlash_deg = f.gearhead_backlash_deg;
+            u.homing_repeatability_mm = f.homing_repeatability_mm;
+        }
+        _ => cmm = cmm_sd_mm,
+    }
+    if !part.is_zero() {
+        let b = BuiltGeometry {
+            nominal: full.geometry,
+            dev: part,
+        };
+        let path = crate::models::cache::cached_unit_model(
+            &b,
+            &format!("unit{}-source{k}", full.parts.unit.seed),
+        )
+        .map_err(|e| {
+            UserError::input(format!(
+                "positioning: the unit as built cannot be generated: {e}"
+            ))
+        })?;
+        m.robot = crate::world::Urdf::load(&path)?;
+        m.truth = b.kinematics();
+        m.built = Some(b);
+    }
+    Ok((m, datum, cmm))
 }
 
 /// A statistic of a unit's summary, by name.

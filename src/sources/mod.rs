@@ -78,7 +78,9 @@ impl BuildClass {
     /// platform-side ones by r = 20 mm (6–30), the links by L = 53 mm (30–120), the home
     /// switch's bracket and the tool clamp's bore by a 6–30 mm dimension; the slider axes and
     /// the tool's axis by the perpendicularity zone over a 25 mm side (the stroke; half the zone
-    /// over it: 4 / 8 mrad). The burr's seating in the collet is the same ±0.1 mm in every
+    /// over it: 4 / 8 mrad); the base's datum features (the CMM's frame) by R's band and by the
+    /// perpendicularity zone over the 100 mm base (1 / 2 mrad; precision: ±0.02 mm and
+    /// ±12.5 µm over 50 mm). The burr's seating in the collet is the same ±0.1 mm in every
     /// class: it is set by hand, not machined.
     pub fn bands(self) -> ClassBands {
         let perpendicularity = |zone_mm: f64| 0.5 * zone_mm / RAIL_MM * 1e3;
@@ -93,6 +95,8 @@ impl BuildClass {
                 mount_mm: 0.02,
                 mount_tilt_mrad: 0.5,
                 burr_mm: BURR_SEATING_MM,
+                datum_mm: 0.02,
+                datum_mrad: 0.25,
             },
             BuildClass::Iso2768F => ClassBands {
                 slider_ball_mm: 0.15,
@@ -103,6 +107,8 @@ impl BuildClass {
                 mount_mm: 0.1,
                 mount_tilt_mrad: perpendicularity(0.2),
                 burr_mm: BURR_SEATING_MM,
+                datum_mm: 0.15,
+                datum_mrad: 0.5 * 0.2 / BASE_MM * 1e3,
             },
             BuildClass::Iso2768M => ClassBands {
                 slider_ball_mm: 0.3,
@@ -113,6 +119,8 @@ impl BuildClass {
                 mount_mm: 0.2,
                 mount_tilt_mrad: perpendicularity(0.4),
                 burr_mm: BURR_SEATING_MM,
+                datum_mm: 0.3,
+                datum_mrad: 0.5 * 0.4 / BASE_MM * 1e3,
             },
         }
     }
@@ -121,6 +129,10 @@ impl BuildClass {
 /// The side over which a slider axis's (and the tool's) perpendicularity is toleranced (mm):
 /// the 25 mm stroke (docs/references.md §2).
 const RAIL_MM: f64 = 25.0;
+
+/// The base's diameter (mm, docs/references.md §2): the side over which its datum face's
+/// perpendicularity to the sliders is toleranced.
+const BASE_MM: f64 = 100.0;
 
 /// The burr's seating in the collet and its run-out (mm, half-band): set by hand in every class.
 const BURR_SEATING_MM: f64 = 0.1;
@@ -144,6 +156,11 @@ pub struct ClassBands {
     pub mount_tilt_mrad: f64,
     /// The burr centre's seating and run-out, per axis.
     pub burr_mm: f64,
+    /// The base's datum features (its mounting face, bore and slot) against the mechanism:
+    /// their frame's offset, per axis.
+    pub datum_mm: f64,
+    /// The same frame's tilts and its turn about z.
+    pub datum_mrad: f64,
 }
 
 /// The accuracy class of the ball screws' lead (JIS B1192, docs/references.md §7): the

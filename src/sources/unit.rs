@@ -49,6 +49,9 @@ pub struct Deviations {
     pub mount: [f64; 2],
     /// The tool axis's tilts about x and y (rad).
     pub mount_tilt: [f64; 2],
+    /// The base's datum frame against the mechanism: turns about x, y, z (rad) and offset
+    /// (m).
+    pub datum: [f64; 6],
 }
 
 impl Deviations {
@@ -63,6 +66,7 @@ impl Deviations {
             dt: Vector3::zeros(),
             mount: [0.0; 2],
             mount_tilt: [0.0; 2],
+            datum: [0.0; 6],
         }
     }
 
@@ -91,6 +95,8 @@ impl Deviations {
         let (mount, tilt) = (b.mount_mm * 1e-3, b.mount_tilt_mrad * 1e-3);
         d.mount = [draw(mount), draw(mount)];
         d.mount_tilt = [draw(tilt), draw(tilt)];
+        let (dm, dr) = (b.datum_mm * 1e-3, b.datum_mrad * 1e-3);
+        d.datum = [draw(dr), draw(dr), draw(dr), draw(dm), draw(dm), draw(dm)];
         d
     }
 
@@ -170,6 +176,16 @@ impl BuiltGeometry {
         let g = &self.nominal;
         let a = alpha(i);
         Vector3::new(g.r_m * a.cos(), g.r_m * a.sin(), 0.0) + self.dev.da[i]
+    }
+
+    /// The base's datum frame (its features' frame, which the CMM establishes) in the base
+    /// frame.
+    pub fn datum(&self) -> nalgebra::Isometry3<f64> {
+        let d = self.dev.datum;
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(d[3], d[4], d[5]),
+            UnitQuaternion::from_euler_angles(d[0], d[1], d[2]),
+        )
     }
 
     /// t: the burr centre relative to the platform centre.
