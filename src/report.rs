@@ -57,7 +57,7 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
             let _ = writeln!(
                 out,
                 "{:<24} {:>7}  {:>15}  {:>15}  {:>15}",
-                "  as tracked",
+                format!("  as tracked ({})", t.reading),
                 r.runs.len(),
                 t.depth_mm.to_string(),
                 t.horizontal_mm.to_string(),

@@ -630,3 +630,42 @@ fn the_base_s_datum_features_move_every_measured_point_by_their_frame() {
         tilted.mean_ap_mm
     );
 }
+
+#[test]
+fn the_tool_side_marker_records_the_sliders_lost_motion_and_the_base_s_does_not() {
+    use surgbench::sensors::tracker::RecordReading;
+    // The ideal assisted world but for the ball screws' play: the encoders (on the motors) do
+    // not see the lost motion, the burr does. A noise-free tracker, so that the record is the
+    // burr its marker sees; each figure against the same run without the play, so that what
+    // the 20 Hz record and the 1 kHz truth differ by in any case cancels.
+    let run = |reading: RecordReading, play_mm: f64| {
+        let mut s = ideal(4.0);
+        s.scenario.unit.screw_play_mm = play_mm;
+        let t = &mut s.scenario.tracker;
+        t.noise_sd_m = 0.0;
+        t.dynamic_noise_sd_m = 0.0;
+        t.rotation_noise_sd_rad = 0.0;
+        t.dropout_probability = 0.0;
+        t.record = reading;
+        let r = run1(&s, 1);
+        (
+            r.errors.combined_mm,
+            r.errors_as_tracked.unwrap().combined_mm,
+        )
+    };
+    let (truth0, fk0) = run(RecordReading::BaseAndFk, 0.0);
+    let (truth, fk) = run(RecordReading::BaseAndFk, 0.2);
+    let (_, tool0) = run(RecordReading::ToolMarker, 0.0);
+    let (truth_t, tool) = run(RecordReading::ToolMarker, 0.2);
+    // The record reads nothing into the run: the truth is the same.
+    assert_eq!(truth, truth_t);
+    let (d_truth, d_fk, d_tool) = (truth - truth0, fk - fk0, tool - tool0);
+    eprintln!(
+        "0.2 mm of play: truth {d_truth:+.4}, base and FK {d_fk:+.4}, tool marker {d_tool:+.4} mm"
+    );
+    assert!(d_truth > 0.02, "{d_truth}");
+    assert!(
+        (d_tool - d_truth).abs() < 0.3 * (d_fk - d_truth).abs(),
+        "the play moved the truth by {d_truth}, the tool marker's record by {d_tool}, the base's by {d_fk}"
+    );
+}

@@ -19,6 +19,9 @@ pub struct Seeds {
     pub faults: u64,
     /// The homing before the trial (where it leaves each slider's zero).
     pub homing: u64,
+    /// The tracker's record of the tool-side marker (its frames' noise and its pivot
+    /// calibration).
+    pub record: u64,
 }
 
 impl Seeds {
@@ -34,6 +37,7 @@ impl Seeds {
             imu: crate::disturbance::splitmix64(seed ^ 0x696d_755f_6e6f_6973),
             faults: crate::disturbance::splitmix64(seed ^ 0x6661_756c_7473_5f5f),
             homing: crate::disturbance::splitmix64(seed ^ 0x686f_6d69_6e67_5f73),
+            record: crate::disturbance::splitmix64(seed ^ 0x7265_636f_7264_5f74),
         }
     }
 }

@@ -100,6 +100,8 @@ pub struct Prediction {
 /// The tracker-measured figures.
 #[derive(Clone, Debug, Serialize)]
 pub struct Tracked {
+    /// What the record reads the burr from (`tracker.record`).
+    pub reading: String,
     /// Per-trial combined (mm).
     pub combined_mm: Interval,
     /// Per-trial depth (mm).
@@ -210,7 +212,12 @@ pub fn run(
     if r.summary.is_none() {
         return Err(crate::run::interrupted_error());
     }
-    let p = summarise(&r.dir.join(lines::RUNS_FILE), &loaded.scenario.name, a)?;
+    let p = summarise(
+        &r.dir.join(lines::RUNS_FILE),
+        &loaded.scenario.name,
+        loaded.scenario.tracker.record.name(),
+        a,
+    )?;
     let json = serde_json::to_string_pretty(&p)
         .map_err(|e| UserError::failure(format!("prediction: {e}")))?;
     crate::output::write_atomic(&out.join("prediction.json"), format!("{json}\n").as_bytes())?;
@@ -236,7 +243,12 @@ fn metric(m: &serde_json::Value, block: &str, key: &str) -> Option<f64> {
 }
 
 /// The prediction from a finished prediction's runs.
-fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction, UserError> {
+fn summarise(
+    runs_file: &Path,
+    name: &str,
+    reading: &str,
+    a: &PredictArgs,
+) -> Result<Prediction, UserError> {
     use std::io::BufRead;
     let failure =
         |e: &dyn std::fmt::Display| UserError::failure(format!("{}: {e}", runs_file.display()));
@@ -347,6 +359,7 @@ fn summarise(runs_file: &Path, name: &str, a: &PredictArgs) -> Result<Prediction
         experiment_mean_combined_mm: stats::interval(&truth_means),
         trial_sd_combined_mm: stats::pooled_sd(&truth_groups).unwrap_or(0.0),
         as_tracked: Tracked {
+            reading: reading.into(),
             combined_mm: all(&|r| r.tracked[2]),
             depth_mm: all(&|r| r.tracked[0]),
             horizontal_mm: all(&|r| r.tracked[1]),
@@ -369,7 +382,13 @@ pub fn table(p: &Prediction) -> String {
         "prediction for {}: {} prior samples × {} seeds ({} diverged), median [5 %, 95 %] in mm",
         p.scenario, p.samples, p.seeds, p.diverged
     );
-    let _ = writeln!(s, "{:<34} {:>24} {:>24}", "", "true", "as tracked (paper)");
+    let _ = writeln!(
+        s,
+        "{:<34} {:>24} {:>24}",
+        "",
+        "true",
+        format!("as tracked ({})", p.as_tracked.reading)
+    );
     for (name, t, k) in [
         ("depth, per trial", &p.depth_mm, &p.as_tracked.depth_mm),
         (

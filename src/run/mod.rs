@@ -92,7 +92,7 @@ pub fn run_scenario(
 }
 
 /// The tracked errors' summary, when every repetition has them.
-fn tracked_summary(runs: &[RunResult]) -> Option<observe::TrackedSummary> {
+fn tracked_summary(model: &Model, runs: &[RunResult]) -> Option<observe::TrackedSummary> {
     let t: Vec<&crate::metrics::PathErrors> = runs
         .iter()
         .map(|r| r.errors_as_tracked.as_ref())
@@ -101,6 +101,7 @@ fn tracked_summary(runs: &[RunResult]) -> Option<observe::TrackedSummary> {
         MeanSd::of(&t.iter().map(|e| f(e)).collect::<Vec<_>>())
     };
     Some(observe::TrackedSummary {
+        reading: model.parts.tracker.record.name(),
         depth_mm: pick(|e| e.depth_mm),
         horizontal_mm: pick(|e| e.horizontal_mm),
         combined_mm: pick(|e| e.combined_mm),
@@ -120,7 +121,7 @@ fn summary(model: &Model, runs: Vec<RunResult>) -> ScenarioResult {
         combined_mm: pick(|r| r.errors.combined_mm),
         removed_volume_mm3: pick(|r| r.removed_volume_mm3),
         safety_crossings: runs.iter().map(|r| r.safety_crossings).sum(),
-        as_tracked: tracked_summary(&runs),
+        as_tracked: tracked_summary(model, &runs),
         runs,
     }
 }

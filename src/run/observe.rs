@@ -146,6 +146,9 @@ pub struct ScenarioResult {
 /// The errors as the tracker recorded them, over repetitions (mm).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct TrackedSummary {
+    /// What the record reads the burr from (`tracker.record`): "tool_marker" or
+    /// "base_and_fk".
+    pub reading: &'static str,
     /// Depth.
     pub depth_mm: MeanSd,
     /// Horizontal.

@@ -16,6 +16,7 @@ use crate::output::UserError;
 use crate::safety::faults::{kind, Faults};
 use crate::scenario::{param_error, ControllerKind};
 use crate::sensors::imu::Imu;
+use crate::sensors::tracker::RecordReading;
 use crate::sensors::Tracker;
 use crate::world::Mechanism;
 use controller::fixture::{PlannedPath, ToolModel};
@@ -186,6 +187,9 @@ pub struct RunState {
     guard: Guard,
     /// The burr in the base frame at home.
     p_home_base: Point3<f64>,
+    /// The tracker's record from the tool-side marker: the same tracker unit's frames of that
+    /// marker and the bone's, and the marker-to-burr offset its pivot calibration measured.
+    record: Option<(Tracker, Vector3<f64>)>,
     metrics: Metrics,
     carry: Carry,
     last_progress: usize,
@@ -292,6 +296,22 @@ impl RunState {
                 control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
             }
         }
+        // The tool-side marker: the grinder's frame (the `tool` link), its offset to the burr
+        // measured at home by its own pivot calibration (the same method's error as the base
+        // marker's, drawn from its own stream).
+        let record = match (teleop, p.tracker.record, plant.robot.link_pose("tool")) {
+            (None, RecordReading::ToolMarker, Some(tool)) => {
+                let error = crate::sources::Registration::draw(&p.registration, seeds.record).pivot;
+                let offset = (tool.inverse() * plant.robot.burr_centre()).coords + error;
+                let tracker = match &model.tracker_bias {
+                    Some(bias) => Tracker::with_bias(p.tracker.clone(), seeds.record, bias.clone()),
+                    None => Tracker::new(p.tracker.clone(), seeds.record),
+                }
+                .map_err(|e| param_error(file, "tracker", &e))?;
+                Some((tracker, offset))
+            }
+            _ => None,
+        };
         let guard = Guard::new(&plant);
         let p_home_base = plant.robot.burr_in_base();
         let mut metrics = Metrics::new(
@@ -343,6 +363,7 @@ impl RunState {
             control,
             guard,
             p_home_base,
+            record,
             metrics,
             carry,
             last_progress: 0,
@@ -470,10 +491,30 @@ impl RunState {
         // 3. The tracker, at its own frame times.
         let tracked = sensors.track(t, &plant.robot.base_pose(), &bone_pose, plant);
         let sample = tracked.map(|(smp, _)| smp);
-        if let (true, Some((smp, Some(q)))) = (measuring, tracked) {
-            if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, self.tool.burr(&q)) {
-                let task = self.registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
-                metrics.observe_tracked([task.x, task.y, task.z]);
+        match &mut self.record {
+            // The tool-side marker's frames (the same tracker's, recorded offline).
+            Some((rec, offset)) => {
+                let tool = plant
+                    .robot
+                    .link_pose("tool")
+                    .unwrap_or_else(Isometry3::identity);
+                if let (true, Some(smp)) = (measuring, rec.step(t, &tool, &bone_pose)) {
+                    if let (Some(m), Some(bo)) = (smp.base, smp.bone) {
+                        let burr = m * Point3::from(*offset);
+                        let task = self.registered_task_inv * (bo.inverse() * burr);
+                        metrics.observe_tracked([task.x, task.y, task.z]);
+                    }
+                }
+            }
+            // The base's marker and the believed FK at that frame's encoder readings.
+            None => {
+                if let (true, Some((smp, Some(q)))) = (measuring, tracked) {
+                    if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, self.tool.burr(&q)) {
+                        let task =
+                            self.registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
+                        metrics.observe_tracked([task.x, task.y, task.z]);
+                    }
+                }
             }
         }
         // The master's joints as the bodies hold them now (the capstans' joint side).

@@ -20,7 +20,7 @@
 //! sample sequence.
 
 use crate::disturbance::{Gaussian, ParamError};
-use crate::validate::{closed, number, Key, Problems};
+use crate::validate::{closed, number, Key, Kind, Problems};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -77,6 +77,32 @@ pub struct TrackerParams {
     pub bias_length_m: f64,
     /// Which tracker unit (the seed of its bias field).
     pub unit_seed: u64,
+    /// What "the recorded trajectory of the tool centre" (docs/references.md §4) reads, for the
+    /// runs' `errors_as_tracked`. Default a marker on the tool side: the literal reading.
+    pub record: RecordReading,
+}
+
+/// Which marker the tracker's record of the grinding reads the burr from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordReading {
+    /// A marker on the grinder (a rigid body on the tool side, with its own pivot calibration):
+    /// it sees the robot's own geometric error too, not the burr's deflection under load.
+    #[default]
+    ToolMarker,
+    /// The base's marker and the controller's believed forward kinematics at the encoders
+    /// (what the bench read before; blind to the robot's own geometric error).
+    BaseAndFk,
+}
+
+impl RecordReading {
+    /// The reading's name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            RecordReading::ToolMarker => "tool_marker",
+            RecordReading::BaseAndFk => "base_and_fk",
+        }
+    }
 }
 
 impl Default for TrackerParams {
@@ -94,6 +120,7 @@ impl Default for TrackerParams {
             bias_rms_m: (0.12e-3f64.powi(2) - 0.045e-3f64.powi(2)).sqrt(),
             bias_length_m: 0.5,
             unit_seed: 1,
+            record: RecordReading::default(),
         }
     }
 }
@@ -112,7 +139,15 @@ pub const KEYS: &[Key] = &[
     BIAS_RMS,
     BIAS_LENGTH,
     UNIT_SEED,
+    RECORD,
 ];
+
+const RECORD: Key = Key::other(
+    "tracker.record",
+    "\"tool_marker\"",
+    Kind::Choice(&["tool_marker", "base_and_fk"]),
+    "what the as-tracked record reads: a marker on the grinder with its own pivot calibration (docs/references.md §4: the recorded trajectory of the tool centre), or the base's marker with the believed FK",
+);
 
 const BIAS_RMS: Key = Key::number(
     "tracker.bias_rms_m",
