@@ -180,8 +180,13 @@ fn calibrated_kinematics_position_better_than_nominal_ones() {
 
 #[test]
 fn a_pivot_error_moves_the_true_path_but_not_the_tracked_one() {
-    let base = run1(&ideal(4.0), 1);
-    let mut s = ideal(4.0);
+    use surgbench::sensors::tracker::RecordReading;
+    // The record from the base's marker and the believed FK (with the tool-side marker, the
+    // record sees the true burr: the last assertion).
+    let mut i = ideal(4.0);
+    i.scenario.tracker.record = RecordReading::BaseAndFk;
+    let base = run1(&i, 1);
+    let mut s = i.clone();
     s.scenario.registration.pivot_sd_mm = 0.5;
     let r = run1(&s, 1);
     let t = r.errors_as_tracked.unwrap();
@@ -197,6 +202,15 @@ fn a_pivot_error_moves_the_true_path_but_not_the_tracked_one() {
     assert!(
         (t.combined_mm - tb.combined_mm).abs() < 0.05,
         "{t:?} vs {tb:?}"
+    );
+    // The tool-side marker's record moves off with the truth.
+    s.scenario.tracker.record = RecordReading::ToolMarker;
+    let tool = run1(&s, 1).errors_as_tracked.unwrap();
+    assert!(
+        tool.combined_mm > tb.combined_mm + 0.2,
+        "{} vs {}",
+        tool.combined_mm,
+        tb.combined_mm
     );
 }
 
