@@ -109,12 +109,13 @@ pub fn workspace_over_units(
     units: u32,
     seed: u64,
 ) -> Result<WorkspaceReport, UserError> {
-    let first = s.scenario.unit.seed;
+    if units == 0 {
+        return Err(UserError::input("--units: must be at least 1".to_string()));
+    }
     let reports: Vec<workspace::Report> = (0..units)
         .into_par_iter()
         .map(|k| {
-            let mut sk = s.clone();
-            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            let sk = nth_unit(s, k);
             workspace::run(&Model::compile(&sk)?, seed.wrapping_add(k as u64))
         })
         .collect::<Result<_, _>>()?;
@@ -156,7 +157,10 @@ pub fn workspace_over_units(
         })
         .collect();
     Ok(WorkspaceReport {
-        first: reports.into_iter().next().expect("at least one unit"),
+        first: reports
+            .into_iter()
+            .next()
+            .ok_or_else(|| UserError::input("--units: must be at least 1".to_string()))?,
         units: units_out,
         over_units,
     })
@@ -293,6 +297,13 @@ fn run_workspace(a: &WorkspaceArgs) -> Result<(), UserError> {
     Ok(())
 }
 
+/// Scenario `s` with its unit the `k`-th from its own on (`--units N` runs k = 0 … N − 1).
+fn nth_unit(s: &LoadedScenario, k: u32) -> LoadedScenario {
+    let mut sk = s.clone();
+    sk.scenario.unit.seed = s.scenario.unit.seed.wrapping_add(k as u64);
+    sk
+}
+
 /// The positioning experiment over `units` units from `s`'s, through each unit's model's
 /// kinematics.
 pub fn positioning_over_units(
@@ -301,12 +312,10 @@ pub fn positioning_over_units(
     cmm_sd_mm: f64,
     seed: u64,
 ) -> Result<Vec<positioning::UnitResult>, UserError> {
-    let first = s.scenario.unit.seed;
     (0..units)
         .into_par_iter()
         .map(|k| {
-            let mut sk = s.clone();
-            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            let sk = nth_unit(s, k);
             let model = Model::compile(&sk)?;
             positioning::run_unit(
                 &model,
@@ -326,12 +335,10 @@ pub fn positioning_sensitivity(
     cmm_sd_mm: f64,
     seed: u64,
 ) -> Result<Vec<positioning::SourceEffect>, UserError> {
-    let first = s.scenario.unit.seed;
     let per_unit: Vec<Vec<positioning::UnitResult>> = (0..units)
         .into_par_iter()
         .map(|k| {
-            let mut sk = s.clone();
-            sk.scenario.unit.seed = first.wrapping_add(k as u64);
+            let sk = nth_unit(s, k);
             let full = Model::compile(&sk)?;
             let mut si = sk.clone();
             si.scenario.world = crate::sources::WorldKind::Ideal;
