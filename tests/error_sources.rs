@@ -591,7 +591,7 @@ fn the_workspace_experiment_reports_the_binding_limit_per_end() {
 #[test]
 fn the_links_clear_the_platform_at_home_and_touch_it_when_pushed_into_it() {
     let m = Model::compile(&common::load("paper_assisted.toml")).unwrap();
-    let check = m.interference.clone().unwrap();
+    let check = m.interference.clone();
     let b = Bench::new(&m, 1).unwrap();
     let pose = |n: &str| b.robot().link_pose(n);
     // At home the nearest pair is a link under the platform's overhang, 2.9 mm below it (the

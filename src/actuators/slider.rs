@@ -129,11 +129,6 @@ impl DriveTrain {
         })
     }
 
-    /// The gaps (m).
-    pub fn gaps(&self) -> [f64; 3] {
-        self.gap_m
-    }
-
     /// Where the motors' encoders put the sliders at `s` (m): m_i (before quantisation).
     pub fn motor_positions(&self, s: &Vector3<f64>) -> Vector3<f64> {
         if self.is_exact() {

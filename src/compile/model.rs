@@ -214,7 +214,7 @@ pub struct Model {
     /// The kinematics the controller assumes: nominal, or identified (`robot.calibration`).
     pub kinematics: Kinematics,
     /// The interference check of the robot's links (shared by the repetitions).
-    pub interference: Option<std::sync::Arc<crate::world::interference::Interference>>,
+    pub interference: std::sync::Arc<crate::world::interference::Interference>,
 }
 
 impl Model {
@@ -257,10 +257,10 @@ impl Model {
                 Urdf::load(&path).map_err(|e| model_error(&s.file, "unit", &path, e))?
             }
         };
-        let interference = Some(std::sync::Arc::new(
+        let interference = std::sync::Arc::new(
             crate::world::interference::Interference::from_urdf(&robot)
                 .map_err(|e| model_error(&s.file, "robot.urdf", &s.urdf_path, e))?,
-        ));
+        );
         let truth = built.map_or_else(|| AsBuilt::nominal(&geometry), |b| b.kinematics());
         let kinematics = s
             .calibration
@@ -367,6 +367,19 @@ impl Model {
             kinematics,
             interference,
         })
+    }
+
+    /// The scenario's tracker unit (its bias field, when the scenario has one) with its frames'
+    /// noise, dropouts and latency from stream `seed`.
+    pub fn tracker(
+        &self,
+        seed: u64,
+    ) -> Result<crate::sensors::Tracker, crate::disturbance::ParamError> {
+        let params = self.parts.tracker.clone();
+        match &self.tracker_bias {
+            Some(bias) => crate::sensors::Tracker::with_bias(params, seed, bias.clone()),
+            None => crate::sensors::Tracker::new(params, seed),
+        }
     }
 
     /// The drive train of the unit after the homing of stream `homing_seed`: its screws' lead

@@ -137,9 +137,20 @@ pub struct End {
 }
 
 /// Whether the nominal IK reaches `p` within the stroke (the sphere trace's commands).
-fn commandable(model: &Model, p: &Vector3<f64>) -> bool {
+fn command(model: &Model, p: &Vector3<f64>) -> Result<Vector3<f64>, (Binding, String)> {
     let g = &model.geometry;
-    controller::handheld::ik(g, p).is_ok_and(|q| q.iter().all(|x| (0.0..=g.stroke_m).contains(x)))
+    let q = controller::handheld::ik(g, p).map_err(|e| (Binding::Reach, e.to_string()))?;
+    for i in 0..3 {
+        if q[i] < 0.0 {
+            return Err((Binding::Stroke, format!("slider {} at q = 0", i + 1)));
+        } else if q[i] > g.stroke_m {
+            return Err((
+                Binding::Stroke,
+                format!("slider {} at q = {} mm", i + 1, g.stroke_m * 1e3),
+            ));
+        }
+    }
+    Ok(q)
 }
 
 /// A limb whose swivel is within this of its range (rad, 0.01°) is at its stop: the stop
@@ -154,22 +165,11 @@ fn blocked(
     checks: &Checks,
     p: &Vector3<f64>,
 ) -> Option<(Binding, String)> {
-    let g = &model.geometry;
-    let q = match controller::handheld::ik(g, p) {
-        Err(e) => return Some((Binding::Reach, e.to_string())),
+    let q = match command(model, p) {
+        Err(why) => return Some(why),
         Ok(q) => q,
     };
-    for i in 0..3 {
-        if q[i] < 0.0 {
-            return Some((Binding::Stroke, format!("slider {} at q = 0", i + 1)));
-        } else if q[i] > g.stroke_m {
-            return Some((
-                Binding::Stroke,
-                format!("slider {} at q = {} mm", i + 1, g.stroke_m * 1e3),
-            ));
-        }
-    }
-    bench.move_to(&controller::fixture::home_q(g));
+    bench.move_to(&controller::fixture::home_q(&model.geometry));
     bench.move_to(&q);
     if let Some(c) = checks.clearance(bench) {
         if c.distance_m <= 0.0 {
@@ -201,12 +201,12 @@ fn blocked(
 }
 
 /// The world's checks beside the stroke: the swivel stops' range and the interference pairs.
-struct Checks {
+struct Checks<'a> {
     swivel_deg: f64,
-    interference: crate::world::interference::Interference,
+    interference: &'a crate::world::interference::Interference,
 }
 
-impl Checks {
+impl Checks<'_> {
     fn clearance(&self, bench: &Bench<'_>) -> Option<crate::world::interference::Clearance> {
         let robot = bench.robot();
         self.interference.clearance(&|name| robot.link_pose(name))
@@ -255,7 +255,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let home = controller::fixture::home_q(&model.geometry);
     let checks = Checks {
         swivel_deg: model.parts.unit.swivel_range_deg,
-        interference: crate::world::interference::Interference::from_urdf(&model.robot)?,
+        interference: &model.interference,
     };
     let mut axes = Vec::new();
     for (a, name) in ["x", "y", "z"].iter().enumerate() {
@@ -314,8 +314,7 @@ pub fn run(model: &Model, seed: u64) -> Result<Report, UserError> {
     let mut last_q = start;
     for k in 0..ticks {
         let p = point(k as f64 * dt);
-        let ok = commandable(model, &p);
-        if let (true, Ok(q)) = (ok, controller::handheld::ik(&model.geometry, &p)) {
+        if let Ok(q) = command(model, &p) {
             reached += 1;
             last_q = q;
             bench.hold(&q, dt);

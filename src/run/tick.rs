@@ -251,13 +251,9 @@ impl RunState {
                     gravity: Vector3::new(0.0, 0.0, 9.81 * total_mass),
                     p_home_base,
                 });
-                let tracker = match &model.tracker_bias {
-                    Some(bias) => {
-                        Tracker::with_bias(p.tracker.clone(), seeds.tracker, bias.clone())
-                    }
-                    None => Tracker::new(p.tracker.clone(), seeds.tracker),
-                }
-                .map_err(|e| param_error(file, "tracker", &e))?;
+                let tracker = model
+                    .tracker(seeds.tracker)
+                    .map_err(|e| param_error(file, "tracker", &e))?;
                 // The handle's IMU, for the law that fuses it and for a guard that does.
                 let imu = (matches!(model.mode, Mode::Handheld(ControllerKind::ImuFusion))
                     || (p.guard.enabled && p.guard.imu))
@@ -303,11 +299,9 @@ impl RunState {
             (None, RecordReading::ToolMarker, Some(tool)) => {
                 let error = crate::sources::Registration::draw(&p.registration, seeds.record).pivot;
                 let offset = (tool.inverse() * plant.robot.burr_centre()).coords + error;
-                let tracker = match &model.tracker_bias {
-                    Some(bias) => Tracker::with_bias(p.tracker.clone(), seeds.record, bias.clone()),
-                    None => Tracker::new(p.tracker.clone(), seeds.record),
-                }
-                .map_err(|e| param_error(file, "tracker", &e))?;
+                let tracker = model
+                    .tracker(seeds.record)
+                    .map_err(|e| param_error(file, "tracker", &e))?;
                 Some((tracker, offset))
             }
             _ => None,
@@ -320,12 +314,10 @@ impl RunState {
             teleop.map(|tm| tm.capstan.joint_torque_limit_nm()),
             model.path_samples_expected,
         );
-        if let Some(check) = &model.interference {
-            metrics.enable_interference(
-                check.clone(),
-                (model.rates.physics_hz / CHECK_HZ).round() as usize,
-            );
-        }
+        metrics.enable_interference(
+            model.interference.clone(),
+            (model.rates.physics_hz / CHECK_HZ).round() as usize,
+        );
         // The paper's protocol: the trajectory as the tracker records it (its frames of the base
         // and bone markers, the believed tool at the encoders' slider positions when the frame
         // was taken), against the registered path.

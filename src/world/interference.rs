@@ -62,9 +62,10 @@ impl Body {
     }
 }
 
-/// Rings of a link's shaft are resampled at most this far apart (m): the sampled clearance
-/// then errs by less than 0.1 mm against a flat face (a shaft tilted 20°: 4 mm × sin 20° / 2 ...
-/// its rims' chords and the rings' spacing, tested below).
+/// Rings of a link's shaft are resampled at most this far apart (m), each of the mesh's own rim
+/// points. Against a flat face the distance along the shaft is linear, so its least value lies
+/// at an end ring and is found exactly; a body's corner nearest the shaft between two rings is
+/// found at most half the spacing (1 mm) too far.
 pub const RING_SPACING_M: f64 = 2e-3;
 
 impl std::fmt::Debug for Interference {
@@ -208,11 +209,6 @@ impl Interference {
             }
         }
         Ok(Interference { bodies, pairs })
-    }
-
-    /// How many pairs are checked.
-    pub fn pairs(&self) -> usize {
-        self.pairs.len()
     }
 
     /// The nearest pair with the links posed by `pose` (their frames, any common frame); None

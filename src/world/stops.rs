@@ -43,11 +43,6 @@ impl SwivelStops {
         })
     }
 
-    /// γ_max (rad).
-    pub fn max_rad(&self) -> f64 {
-        self.max_rad
-    }
-
     /// Each limb's swivel from its home direction at slider positions `q` (rad).
     pub fn angles(&self, q: &Vector3<f64>) -> Option<[f64; 3]> {
         let d = self.kin.link_vectors(q).ok()?;
@@ -72,8 +67,11 @@ impl SwivelStops {
             return *v;
         };
         // cos γ_i = d_i·h_i / l_i; its rate per slider velocity r_i = h_iᵀ (J − u_i e_iᵀ) / l_i.
+        // |J − u_i e_iᵀ| / l_i bounds the rate of limb i's direction per slider travel: twice
+        // the largest is the cache's bound.
         let mut rows = [Vector3::zeros(); 3];
         let mut cos = [0.0; 3];
+        let mut rate = 0.0f64;
         for i in 0..3 {
             let l = self.kin.limbs[i].l;
             let mut dd = jac;
@@ -83,21 +81,12 @@ impl SwivelStops {
             }
             rows[i] = dd.transpose() * self.home[i] / l;
             cos[i] = d[i].dot(&self.home[i]) / l;
+            rate = rate.max(dd.norm() / l);
         }
-        // The cache: the largest swivel here and twice the largest rate of any link's
-        // direction per slider travel (|(J − u eᵀ)| / l, which bounds the swivel's rate).
+        // The cache: the largest swivel here and the rate's bound.
         let worst = cos
             .iter()
             .map(|c| c.clamp(-1.0, 1.0).acos())
-            .fold(0.0, f64::max);
-        let rate = (0..3)
-            .map(|i| {
-                let mut dd = jac;
-                for k in 0..3 {
-                    dd[(k, i)] -= self.kin.limbs[i].u[k];
-                }
-                dd.norm() / self.kin.limbs[i].l
-            })
             .fold(0.0, f64::max);
         self.cache = Some((*q, worst, 2.0 * rate));
         // Active set: a limb that would end the step beyond its stop is held at it.
