@@ -7,8 +7,9 @@
 //!
 //! The free parameters are the drift RMS across the path (Y_s) and in depth (Z_s): the drift
 //! "dominates the unassisted 1.38 mm error" (docs/references.md §6). Every other operator figure keeps its
-//! literature value. The mean errors scale nearly linearly with the drift RMS, so a fixed-point
-//! iteration σ ← σ · target / measured converges in a few rounds. The fit uses its own seeds,
+//! literature value. The mean errors rise nearly linearly with the drift RMS, so a proportional
+//! step σ ← σ · target / measured and then secant steps ([`drift_step`]) converge in a few
+//! rounds. The fit uses its own seeds,
 //! disjoint from the scenarios' (1–5), so that the scenarios test the fit rather than repeat it:
 //! the same seeds in every round (common random numbers, so that a round's change is the drift's
 //! and not the seeds'), [`DEFAULT_REPEATS`] of them by default.
@@ -71,6 +72,15 @@ pub struct Calibration {
     pub seed: u64,
 }
 
+/// The model a fit measures: scenario `s` run unassisted (its controller replaced by the locked
+/// robot) and without respiration, as the paper's unassisted experiment on a block was.
+pub fn unassisted_model(s: &LoadedScenario) -> Result<Model, UserError> {
+    let mut sc = s.clone();
+    sc.scenario.controller.kind = ControllerKind::Locked;
+    sc.scenario.respiration.amplitude_m = 0.0;
+    Model::compile(&sc)
+}
+
 /// Fits the drift RMS of `s`'s operator so that the scenario run unassisted reproduces the
 /// paper's unassisted depth and horizontal errors. `s` may be any handheld scenario: its
 /// controller is replaced by the locked robot.
@@ -80,16 +90,56 @@ pub fn calibrate(
     repeats: u32,
     opts: &RunOptions<'_>,
 ) -> Result<Calibration, UserError> {
-    let mut sc = s.clone();
-    sc.scenario.controller.kind = ControllerKind::Locked;
-    sc.scenario.respiration.amplitude_m = 0.0;
     // Compiled once; each round changes only the compiled operator, which every run reads
     // afresh.
-    let mut model = Model::compile(&sc)?;
-    let mut out = Vec::new();
+    let mut model = unassisted_model(s)?;
+    fit_drift(&mut model, CALIBRATION_SEED, rounds, repeats, opts)
+}
+
+/// The next drift RMS of one axis towards `target`, from this round's (drift, mean error) and
+/// the previous round's: a secant step through the two (the mean error rises with the drift,
+/// nearly linearly, above a floor of tremor and tracker noise that a proportional step
+/// ignores); a proportional step σ · target / error in the first round, or where the two rounds
+/// give no rising slope. A step is held within a factor 2 of the drift it starts from, so that
+/// one noisy slope cannot throw the fit far.
+pub fn drift_step(prev: Option<(f64, f64)>, now: (f64, f64), target: f64) -> f64 {
+    let (s1, e1) = now;
+    if e1.is_nan() || e1 <= 0.0 {
+        return s1;
+    }
+    let proportional = s1 * target / e1;
+    let next = match prev {
+        Some((s0, e0)) => {
+            let slope = (e1 - e0) / (s1 - s0);
+            if slope.is_finite() && slope > 0.0 {
+                s1 + (target - e1) / slope
+            } else {
+                proportional
+            }
+        }
+        None => proportional,
+    };
+    next.clamp(0.5 * s1, 2.0 * s1)
+}
+
+/// Fits the drift RMS across the path (Y_s) and in depth (Z_s) of `model`'s operator, in
+/// place: `rounds` evaluations of `repeats` runs from `seed` (the same seeds in every round:
+/// common random numbers), each followed by a [`drift_step`] per axis (horizontal error with
+/// Y_s, depth with Z_s). The model is left with the last round's drift, the one measured (not
+/// the next guess), and the result reports it with the standard errors of that round.
+pub fn fit_drift(
+    model: &mut Model,
+    seed: u64,
+    rounds: usize,
+    repeats: u32,
+    opts: &RunOptions<'_>,
+) -> Result<Calibration, UserError> {
+    let mut out: Vec<Round> = Vec::new();
+    let mut measured = model.parts.operator.drift_rms_m;
     for _ in 0..rounds {
-        let r = crate::run::run_scenario(&model, CALIBRATION_SEED, repeats, opts, None)?;
+        let r = crate::run::run_scenario(model, seed, repeats, opts, None)?;
         let d = model.parts.operator.drift_rms_m;
+        measured = d;
         // The paper measured its errors with the tracker against the registered path: the fit
         // matches that measurement (the true errors where a run has no tracker record).
         let (depth, horizontal, combined) = match &r.as_tracked {
@@ -115,31 +165,35 @@ pub fn calibrate(
                 round.combined_mm
             ));
         }
+        let prev = out.last();
         let op = &mut model.parts.operator;
-        if round.horizontal_mm > 0.0 {
-            op.drift_rms_m[1] *= PAPER_UNASSISTED_HORIZONTAL_MM / round.horizontal_mm;
-        }
-        if round.depth_mm > 0.0 {
-            op.drift_rms_m[2] *= PAPER_UNASSISTED_DEPTH_MM / round.depth_mm;
-        }
+        op.drift_rms_m[1] = drift_step(
+            prev.map(|p| (p.drift_rms_mm[0] * 1e-3, p.horizontal_mm)),
+            (d[1], round.horizontal_mm),
+            PAPER_UNASSISTED_HORIZONTAL_MM,
+        );
+        op.drift_rms_m[2] = drift_step(
+            prev.map(|p| (p.drift_rms_mm[1] * 1e-3, p.depth_mm)),
+            (d[2], round.depth_mm),
+            PAPER_UNASSISTED_DEPTH_MM,
+        );
         out.push(round);
     }
     // The last round's parameters are the ones measured; report those, not the next guess.
-    let last = out.last().map(|r| r.drift_rms_mm).unwrap_or([0.0; 2]);
-    let x = s.scenario.operator.drift_rms_m[0];
+    model.parts.operator.drift_rms_m = measured;
     let relative = |se: f64, mean: f64| if mean > 0.0 { se / mean } else { 0.0 };
     let se = out.last().map_or([0.0; 2], |r| {
         [
-            last[0] * 1e-3 * relative(r.horizontal_se_mm, r.horizontal_mm),
-            last[1] * 1e-3 * relative(r.depth_se_mm, r.depth_mm),
+            measured[1] * relative(r.horizontal_se_mm, r.horizontal_mm),
+            measured[2] * relative(r.depth_se_mm, r.depth_mm),
         ]
     });
     Ok(Calibration {
         rounds: out,
-        drift_rms_m: [x, last[0] * 1e-3, last[1] * 1e-3],
+        drift_rms_m: measured,
         drift_rms_se_m: [0.0, se[0], se[1]],
         repeats,
-        seed: CALIBRATION_SEED,
+        seed,
     })
 }
 
@@ -176,6 +230,23 @@ pub fn replace_block(text: &str, block: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drift_step_is_proportional_first_then_a_secant_held_within_a_factor_two() {
+        // e = 0.2 + 0.5 σ (mm per mm): a floor the proportional step overshoots for.
+        let e = |s: f64| 0.2 + 0.5 * s;
+        let s1 = drift_step(None, (1.0, e(1.0)), 1.0);
+        assert!((s1 - 1.0 / 0.7).abs() < 1e-12, "{s1}");
+        // One secant step through two points of a line lands on its root.
+        let s2 = drift_step(Some((1.0, e(1.0))), (s1, e(s1)), 1.0);
+        assert!((e(s2) - 1.0).abs() < 1e-12, "{s2}");
+        // A falling slope is no secant: proportional again.
+        assert_eq!(drift_step(Some((1.0, 2.0)), (2.0, 1.0), 1.0), 2.0);
+        // Held within a factor 2 of where it starts, and left alone at a zero error.
+        assert_eq!(drift_step(None, (1.0, 0.1), 1.0), 2.0);
+        assert_eq!(drift_step(None, (1.0, 10.0), 1.0), 0.5);
+        assert_eq!(drift_step(None, (1.0, 0.0), 1.0), 1.0);
+    }
 
     #[test]
     fn block_replacement_is_idempotent() {

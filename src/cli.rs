@@ -1078,7 +1078,7 @@ struct CalibrateArgs {
     /// The scenario whose operator is fitted (its controller is replaced by the locked robot).
     #[arg(default_value = "scenarios/paper_unassisted.toml")]
     file: PathBuf,
-    /// Fixed-point rounds.
+    /// Rounds: a proportional step, then secant steps (`calibrate::drift_step`).
     #[arg(long, default_value_t = 4)]
     rounds: usize,
     /// Repetitions per round: the same seeds every round, from 1001 (disjoint from the
