@@ -144,6 +144,86 @@ fn sharded_and_merged_equals_unsharded_byte_for_byte() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The refits of a result folder: (cell, the refit's JSON) per line of refits.jsonl.
+fn refits_of(dir: &Path) -> Vec<(u64, String)> {
+    String::from_utf8(read(&dir.join("refits.jsonl")))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["cell"].as_u64().unwrap(), v["refit"].to_string())
+        })
+        .collect()
+}
+
+/// A sweep with `[refit]` (predict's): sharded by whole cells, so each cell is fitted in one
+/// shard only; merged, the same files as unsharded; every run line carries its cell's fit; a
+/// resumed sweep takes the fits already made instead of fitting again.
+#[test]
+fn a_refitting_sweep_fits_each_cell_once_and_shards_by_cells() {
+    let d = tmp("refit");
+    let f = sweep_file(
+        &d,
+        "refit",
+        "seeds = 2\n[axes]\n\"operator.visual_delay_s\" = [0.1, 0.2, 0.3]\n[set]\nduration_s = 1.0\n[refit]\nseeds = 3\nrounds = 2\n",
+    );
+    let whole = d.join("whole");
+    ok(&["sweep", s(&f), "--out", s(&whole), "--jobs", "2", "--quiet"]);
+    let fits = refits_of(&whole);
+    let mut cells: Vec<u64> = fits.iter().map(|(c, _)| *c).collect();
+    cells.sort();
+    assert_eq!(cells, vec![0, 1, 2], "one fit per cell");
+    // Every line carries its cell's fit, and the cells' fits differ (their worlds do).
+    let text = String::from_utf8(read(&whole.join("runs.jsonl"))).unwrap();
+    for l in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        let cell = v["cell"].as_u64().unwrap();
+        let fit = &fits.iter().find(|(c, _)| *c == cell).unwrap().1;
+        assert_eq!(&v["refit"].to_string(), fit, "run {}", v["run"]);
+    }
+    assert_ne!(fits[0].1, fits[1].1);
+    // Three shards: a whole cell each (runs 0–1, 2–3, 4–5), each fitting its own cell only.
+    let out = d.join("split");
+    let mut shards = Vec::new();
+    for i in 0..3 {
+        ok(&[
+            "sweep",
+            s(&f),
+            "--out",
+            s(&out),
+            "--shard",
+            &format!("{i}/3"),
+            "--quiet",
+        ]);
+        let dir = out.join(format!("shard-{i}-of-3"));
+        assert_eq!(runs_of(&dir.join("runs.jsonl")), vec![2 * i, 2 * i + 1]);
+        assert_eq!(
+            refits_of(&dir).iter().map(|(c, _)| *c).collect::<Vec<_>>(),
+            vec![i as u64]
+        );
+        shards.push(dir);
+    }
+    let merged = d.join("merged");
+    let mut args = vec!["sweep", "merge"];
+    args.extend(shards.iter().map(|p| s(p)));
+    args.extend(["--out", s(&merged)]);
+    ok(&args);
+    for name in ["runs.jsonl", "summary.json"] {
+        assert!(
+            read(&merged.join(name)) == read(&whole.join(name)),
+            "merged {name} differs from the unsharded one"
+        );
+    }
+    // Resume after losing the last run: the fit of its cell is read back, not made again.
+    let runs = whole.join("runs.jsonl");
+    let kept: Vec<&str> = text.lines().take(5).collect();
+    std::fs::write(&runs, kept.join("\n") + "\n").unwrap();
+    ok(&["sweep", s(&f), "--out", s(&whole), "--resume", "--quiet"]);
+    assert_eq!(refits_of(&whole).len(), 3, "the resumed sweep fitted again");
+    assert_eq!(read(&runs), text.as_bytes(), "the resumed run differs");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn a_sweep_killed_mid_run_resumes_without_duplicates_or_losses() {
     let d = tmp("resume");
@@ -293,6 +373,25 @@ fn bad_sweep_files_exit_2_listing_every_problem_and_write_nothing() {
         "unknown-top-level",
         "scenario = @SCENARIO@\nseed = 4\n",
         &["seed = 4: must be a known key"],
+    );
+    rejects(
+        "bad-refit",
+        "scenario = @SCENARIO@\n[refit]\nseeds = 1\nround = 3\n",
+        &[
+            "refit.seeds = 1: must be an integer 2 ≤ n ≤ 1000",
+            "refit.round = 3: must be a known key (known: seeds, rounds)",
+            "refit.rounds = (missing)",
+        ],
+    );
+    rejects(
+        "refit-and-drift",
+        "scenario = @SCENARIO@\n[axes]\n\"operator.drift_rms_m\" = [[0.001, 0.001, 0.001]]\n[refit]\nseeds = 4\nrounds = 2\n",
+        &["operator.drift_rms_m: not set by a sweep with [refit]"],
+    );
+    rejects(
+        "refit-teleop",
+        "scenario = @TELEOP@\n[refit]\nseeds = 4\nrounds = 2\n",
+        &["refit: the scenario", "teleoperated"],
     );
     rejects(
         "unknown-axis-key",

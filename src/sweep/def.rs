@@ -12,6 +12,9 @@
 //! # "robot.r_mm, robot.R_mm, robot.L_mm" = [[20, 38, 53], [23, 40, 50]]
 //! [set]                           # fixed overrides of every cell
 //! duration_s = 5.0
+//! # [refit]                       # refit the operator's drift in every cell (predict's)
+//! # seeds = 40
+//! # rounds = 3
 //! ```
 
 use super::hash::sha256_hex;
@@ -116,7 +119,27 @@ pub struct Sweep {
     pub set: Vec<(String, toml::Value)>,
     /// Every cell.
     pub cells: Vec<Cell>,
+    /// Refit the operator's drift in each cell before its runs (`[refit]`).
+    pub refit: Option<Refit>,
 }
+
+/// `[refit]`: before a cell's runs, the operator's drift RMS is refitted on the paper's
+/// unassisted figures in the cell's own world ([`crate::calibrate::fit_drift`]: the cell's
+/// scenario run unassisted on `seeds` seeds from [`crate::calibrate::CALIBRATION_SEED`], the
+/// same in every round and every cell, for `rounds` rounds); the cell's runs use the refitted
+/// drift and their lines carry the fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct Refit {
+    /// Seeds per round.
+    pub seeds: u32,
+    /// Rounds (the last is the one measured and used).
+    pub rounds: usize,
+}
+
+/// Most seeds of a refit's round.
+pub const MAX_REFIT_SEEDS: u32 = 1000;
+/// Most rounds of a refit.
+pub const MAX_REFIT_ROUNDS: usize = 10;
 
 impl Sweep {
     /// Runs in the sweep: cells × seeds, run `r` is cell `r / seeds` with seed `r % seeds`.
@@ -183,14 +206,25 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         }
     };
     for k in doc.keys() {
-        if !["scenario", "seeds", "name", "description", "axes", "set"].contains(&k.as_str()) {
+        if ![
+            "scenario",
+            "seeds",
+            "name",
+            "description",
+            "axes",
+            "set",
+            "refit",
+        ]
+        .contains(&k.as_str())
+        {
             problem(
                 k,
                 show(&doc[k]),
-                "a known key (known: scenario, seeds, name, description, [axes], [set])",
+                "a known key (known: scenario, seeds, name, description, [axes], [set], [refit])",
             );
         }
     }
+    let refit = refit_of(doc.get("refit"), &mut problem);
     let name = match doc.get("name") {
         None => file
             .file_stem()
@@ -312,6 +346,15 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         }
         Some(v) => problem("set", show(v), "a table of \"scenario.key\" = value"),
     }
+    if refit.is_some() {
+        if let Some(k) = used.iter().find(|k| k.starts_with("operator.drift_rms_m")) {
+            problem(
+                k,
+                String::new(),
+                "not set by a sweep with [refit], which fits it in every cell",
+            );
+        }
+    }
     let Some((scenario_file, base_text, base_table)) = base else {
         return Err(bad.error());
     };
@@ -430,6 +473,11 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
             }
         }
     }
+    if refit.is_some() && cells.iter().any(|c| c.scenario.master_urdf_path.is_some()) {
+        bad.push(format!(
+            "{name_of}: refit: the scenario {scenario_name} is teleoperated; [refit] fits the handheld operator on the paper's unassisted handheld figures"
+        ));
+    }
     if !bad.is_empty() {
         return Err(bad.error());
     }
@@ -445,6 +493,57 @@ pub fn load(file: &Path) -> Result<Sweep, UserError> {
         axes,
         set,
         cells,
+        refit,
+    })
+}
+
+/// `[refit]`: `seeds` and `rounds`, both required.
+fn refit_of(
+    v: Option<&toml::Value>,
+    problem: &mut impl FnMut(&str, String, &str),
+) -> Option<Refit> {
+    let t = match v? {
+        toml::Value::Table(t) => t,
+        v => {
+            problem(
+                "refit",
+                show(v),
+                "a table: [refit] with seeds = N and rounds = K",
+            );
+            return None;
+        }
+    };
+    for k in t.keys() {
+        if !["seeds", "rounds"].contains(&k.as_str()) {
+            problem(
+                &format!("refit.{k}"),
+                show(&t[k]),
+                "a known key (known: seeds, rounds)",
+            );
+        }
+    }
+    let mut int = |key: &str, lo: i64, hi: i64| -> Option<i64> {
+        let at = format!("refit.{key}");
+        let allowed = format!("an integer {lo} ≤ n ≤ {hi}");
+        match t.get(key) {
+            None => {
+                problem(&at, "(missing)".into(), &format!("given: {allowed}"));
+                None
+            }
+            Some(x) => match x.as_integer().filter(|n| (lo..=hi).contains(n)) {
+                Some(n) => Some(n),
+                None => {
+                    problem(&at, show(x), &allowed);
+                    None
+                }
+            },
+        }
+    };
+    let seeds = int("seeds", 2, MAX_REFIT_SEEDS as i64);
+    let rounds = int("rounds", 1, MAX_REFIT_ROUNDS as i64);
+    Some(Refit {
+        seeds: seeds? as u32,
+        rounds: rounds? as usize,
     })
 }
 

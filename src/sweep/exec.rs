@@ -7,10 +7,14 @@
 //! * Killed at any moment (`kill -9` included), the folder holds whole lines and at most one
 //!   torn last line, which `--resume` cuts before it runs what is missing.
 //! * Ctrl-C stops taking runs; the running ones finish and write their lines (exit 130).
+//! * With `[refit]`, a cell's operator drift is refitted when its model is compiled, before
+//!   its first run ([`refit_cell`]); the fit is kept in `refits.jsonl` (one whole line per
+//!   cell, so `--resume` does not fit a cell again) and on each of the cell's run lines. Such a
+//!   sweep shards by whole cells, so that each cell is fitted in one shard only.
 
 use super::def::Sweep;
 use super::hash::{COMMIT, VERSION};
-use super::lines::{scan, write_lines, Entry, RunLine, RUNS_FILE};
+use super::lines::{scan, write_lines, CellRefit, Entry, RunLine, RUNS_FILE};
 use super::summary::{self, AxisInfo, CellInfo, Manifest, ShardInfo, FORMAT};
 use crate::output::UserError;
 use crate::run::{Model, DIVERGED_CODE};
@@ -84,6 +88,81 @@ pub struct Outcome {
     pub summary: Option<summary::Summary>,
 }
 
+/// The runs shard `s` of `sw` takes: [`Shard::range`] of the runs, or of the cells (× seeds)
+/// when the sweep refits, so that a cell's refit is made in one shard.
+pub fn shard_runs(sw: &Sweep, s: Shard) -> std::ops::Range<usize> {
+    if sw.refit.is_some() {
+        let n = sw.seeds.len();
+        let c = s.range(sw.cells.len());
+        c.start * n..c.end * n
+    } else {
+        s.range(sw.runs())
+    }
+}
+
+/// The file of a result folder's refits (a sweep with `[refit]`).
+pub const REFITS_FILE: &str = "refits.jsonl";
+
+/// One line of [`REFITS_FILE`].
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RefitLine {
+    cell: usize,
+    sweep_hash: String,
+    refit: CellRefit,
+}
+
+/// The refits already in `dir`'s [`REFITS_FILE`] for sweep `hash` (a torn or foreign line is
+/// skipped: that cell is fitted again, with the same result).
+fn read_refits(dir: &Path, hash: &str) -> std::collections::HashMap<usize, CellRefit> {
+    let text = std::fs::read_to_string(dir.join(REFITS_FILE)).unwrap_or_default();
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<RefitLine>(l).ok())
+        .filter(|l| l.sweep_hash == hash)
+        .map(|l| (l.cell, l.refit))
+        .collect()
+}
+
+/// Refits the operator's drift of cell `c`'s scenario on the paper's unassisted figures
+/// ([`crate::calibrate::fit_drift`] on the cell's unassisted model).
+pub fn refit_cell(
+    sw: &Sweep,
+    c: usize,
+    rf: super::def::Refit,
+    interrupt: &AtomicBool,
+) -> Result<CellRefit, UserError> {
+    let cell = &sw.cells[c];
+    let mut model = crate::calibrate::unassisted_model(&cell.scenario)?;
+    let start = model.parts.operator.drift_rms_m;
+    let seed = crate::calibrate::CALIBRATION_SEED;
+    let fit = crate::calibrate::fit_drift(
+        &mut model,
+        seed,
+        rf.rounds,
+        rf.seeds,
+        &crate::run::RunOptions {
+            interrupt,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| UserError {
+        code: e.code,
+        message: format!("refit of cell {c} ({}): {}", cell.label, e.message),
+    })?;
+    let last = fit.rounds.last();
+    Ok(CellRefit {
+        drift_rms_m: fit.drift_rms_m,
+        drift_rms_se_m: fit.drift_rms_se_m,
+        start_drift_rms_m: start,
+        depth_mm: last.map_or(f64::NAN, |r| r.depth_mm),
+        horizontal_mm: last.map_or(f64::NAN, |r| r.horizontal_mm),
+        depth_se_mm: last.map_or(f64::NAN, |r| r.depth_se_mm),
+        horizontal_se_mm: last.map_or(f64::NAN, |r| r.horizontal_se_mm),
+        rounds: rf.rounds,
+        seeds: rf.seeds,
+        first_seed: seed,
+    })
+}
+
 /// The manifest of sweep `sw` (and shard).
 pub fn manifest(sw: &Sweep, shard: Option<Shard>) -> Manifest {
     let runs = sw.runs();
@@ -121,7 +200,7 @@ pub fn manifest(sw: &Sweep, shard: Option<Shard>) -> Manifest {
             .collect(),
         runs,
         shard: shard.map(|s| {
-            let r = s.range(runs);
+            let r = shard_runs(sw, s);
             ShardInfo {
                 index: s.index,
                 count: s.count,
@@ -129,6 +208,7 @@ pub fn manifest(sw: &Sweep, shard: Option<Shard>) -> Manifest {
                 end_run: r.end,
             }
         }),
+        refit: sw.refit,
         version: VERSION.into(),
         commit: COMMIT.into(),
     }
@@ -139,10 +219,19 @@ pub fn recording_path(dir: &Path, cell: usize) -> PathBuf {
     dir.join("rrd").join(format!("cell-{cell:04}.rrd"))
 }
 
-/// A cell's compiled model while some of its runs are still to come.
+/// A cell's compiled model while some of its runs are still to come, and its refit.
 struct CellState {
     model: Option<Arc<Model>>,
     remaining: usize,
+    refit: Option<CellRefit>,
+}
+
+/// The refits of a running sweep: those found in the folder, and the file new ones go to.
+struct Refits {
+    known: std::collections::HashMap<usize, CellRefit>,
+    file: Mutex<Option<std::fs::File>>,
+    path: PathBuf,
+    hash: String,
 }
 
 enum Msg {
@@ -190,6 +279,7 @@ pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
             Mutex::new(CellState {
                 model: None,
                 remaining: 0,
+                refit: None,
             })
         })
         .collect();
@@ -199,6 +289,16 @@ pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
             s.remaining += 1;
         }
     }
+    let refits = Refits {
+        known: if sw.refit.is_some() {
+            read_refits(&dir, &m.sweep_hash)
+        } else {
+            Default::default()
+        },
+        file: Mutex::new(None),
+        path: dir.join(REFITS_FILE),
+        hash: m.sweep_hash.clone(),
+    };
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -217,7 +317,7 @@ pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             let tx = tx.clone();
-            let (todo, next, stop, cells, m) = (&todo, &next, &stop, &cells, &m);
+            let (todo, next, stop, cells, m, refits) = (&todo, &next, &stop, &cells, &m, &refits);
             let dir = &dir;
             scope.spawn(move || loop {
                 if stop.load(Ordering::SeqCst) || o.interrupt.load(Ordering::SeqCst) {
@@ -225,7 +325,7 @@ pub fn run(sw: &Sweep, o: &Options<'_>) -> Result<Outcome, UserError> {
                 }
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&r) = todo.get(i) else { break };
-                let msg = match one_run(sw, m, r, &cells[sw.run(r).0], dir, o) {
+                let msg = match one_run(sw, m, r, &cells[sw.run(r).0], refits, dir, o) {
                     Ok(line) => Msg::Line(Box::new(line)),
                     Err(e) => {
                         stop.store(true, Ordering::SeqCst);
@@ -303,6 +403,7 @@ fn one_run(
     m: &Manifest,
     r: usize,
     cell: &Mutex<CellState>,
+    refits: &Refits,
     dir: &Path,
     o: &Options<'_>,
 ) -> Result<RunLine, UserError> {
@@ -311,14 +412,29 @@ fn one_run(
         cell.lock()
             .map_err(|_| UserError::failure("a sweep worker panicked".to_string()))
     };
-    let model = {
+    // The cell's model, compiled (and its drift refitted) by its first run under the cell's
+    // lock: the cell's other runs wait for it, while the refit's own runs use every core.
+    let (model, refit) = {
         let mut st = lock()?;
         match &st.model {
-            Some(mdl) => mdl.clone(),
+            Some(mdl) => (mdl.clone(), st.refit.clone()),
             None => {
-                let mdl = Arc::new(Model::compile(&sw.cells[c].scenario)?);
+                let mut mdl = Model::compile(&sw.cells[c].scenario)?;
+                if let Some(rf) = sw.refit {
+                    let fit = match refits.known.get(&c) {
+                        Some(f) => f.clone(),
+                        None => {
+                            let f = refit_cell(sw, c, rf, o.interrupt)?;
+                            refits.append(c, &f)?;
+                            f
+                        }
+                    };
+                    mdl.parts.operator.drift_rms_m = fit.drift_rms_m;
+                    st.refit = Some(fit);
+                }
+                let mdl = Arc::new(mdl);
                 st.model = Some(mdl.clone());
-                mdl
+                (mdl, st.refit.clone())
             }
         }
     };
@@ -339,6 +455,7 @@ fn one_run(
         st.remaining = st.remaining.saturating_sub(1);
         if st.remaining == 0 {
             st.model = None;
+            st.refit = None;
         }
     }
     let cell = &sw.cells[c];
@@ -367,11 +484,45 @@ fn one_run(
         status: status.into(),
         error,
         metrics,
+        refit,
         scenario_hash: cell.scenario_hash.clone(),
         sweep_hash: m.sweep_hash.clone(),
         version: m.version.clone(),
         commit: m.commit.clone(),
     })
+}
+
+impl Refits {
+    /// Appends cell `c`'s refit as one whole line.
+    fn append(&self, c: usize, f: &CellRefit) -> Result<(), UserError> {
+        let fail = |e: &dyn std::fmt::Display| {
+            UserError::failure(format!("cannot write {}: {e}", self.path.display()))
+        };
+        let mut text = serde_json::to_string(&RefitLine {
+            cell: c,
+            sweep_hash: self.hash.clone(),
+            refit: f.clone(),
+        })
+        .map_err(|e| fail(&e))?;
+        text.push('\n');
+        let mut file = self
+            .file
+            .lock()
+            .map_err(|_| UserError::failure("a sweep worker panicked".to_string()))?;
+        if file.is_none() {
+            *file = Some(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(&self.path)
+                    .map_err(|e| fail(&e))?,
+            );
+        }
+        match file.as_mut() {
+            Some(f) => f.write_all(text.as_bytes()).map_err(|e| fail(&e)),
+            None => Ok(()),
+        }
+    }
 }
 
 /// `--resume`: the runs already in `path`; a torn last line is cut, and a file with a run

@@ -29,6 +29,9 @@ pub struct RunLine {
     /// Every metric of the run (`surgbench run --json`'s per-run figures).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub metrics: Option<serde_json::Value>,
+    /// The cell's refit of the operator's drift (a sweep with `[refit]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refit: Option<CellRefit>,
     /// SHA-256 of the cell's scenario text.
     pub scenario_hash: String,
     /// SHA-256 of the sweep file and its base scenario.
@@ -37,6 +40,33 @@ pub struct RunLine {
     pub version: String,
     /// git commit of the build.
     pub commit: String,
+}
+
+/// A cell's refit of the operator's drift ([`crate::calibrate::fit_drift`]), as every run line
+/// of the cell carries it.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CellRefit {
+    /// The refitted drift RMS (m), [X_s, Y_s, Z_s] (X_s kept): the cell's runs use it.
+    pub drift_rms_m: [f64; 3],
+    /// Its standard errors (m) from the last round's seeds.
+    pub drift_rms_se_m: [f64; 3],
+    /// The drift the cell's scenario gave, where the refit started (m).
+    pub start_drift_rms_m: [f64; 3],
+    /// The unassisted mean depth error at the refitted drift, as tracked (mm): where the refit
+    /// landed (target 0.77).
+    pub depth_mm: f64,
+    /// The same, horizontal (target 1.08 mm).
+    pub horizontal_mm: f64,
+    /// Standard error of `depth_mm` (mm).
+    pub depth_se_mm: f64,
+    /// Standard error of `horizontal_mm` (mm).
+    pub horizontal_se_mm: f64,
+    /// Rounds and seeds per round.
+    pub rounds: usize,
+    /// Seeds per round, from `first_seed`.
+    pub seeds: u32,
+    /// First seed of every round.
+    pub first_seed: u64,
 }
 
 /// Where one line sits in a file.

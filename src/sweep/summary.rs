@@ -87,6 +87,9 @@ pub struct Manifest {
     pub runs: usize,
     /// The shard this folder holds (none: the whole sweep).
     pub shard: Option<ShardInfo>,
+    /// The sweep's refit of each cell's operator drift (`[refit]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refit: Option<super::def::Refit>,
     /// surgbench version of the run.
     pub version: String,
     /// git commit of its build.
