@@ -139,6 +139,10 @@ fn predict_is_reproducible_for_a_seed() {
             "2",
             "--seed",
             seed,
+            "--refit-seeds",
+            "3",
+            "--refit-rounds",
+            "2",
             "--quiet",
             "--json",
             "--out",
@@ -168,8 +172,42 @@ fn predict_is_reproducible_for_a_seed() {
         .find(|x| x["parameter"] == "unit.class")
         .unwrap();
     assert_eq!(class["choices"].as_array().unwrap().len(), 3, "{class}");
-    // The generated sweep is a sweep file.
-    assert!(dir.join("a/predict.toml").is_file());
+    // Each sample's drift was refitted: its spread and where the fits landed are reported.
+    let refit = &v["refit"];
+    assert_eq!(refit["seeds"], 3, "{refit}");
+    assert_eq!(refit["rounds"], 2, "{refit}");
+    for k in [
+        "drift_y_mm",
+        "drift_z_mm",
+        "landed_depth_mm",
+        "landed_horizontal_mm",
+    ] {
+        let (lo, hi) = (
+            refit[k]["p05"].as_f64().unwrap(),
+            refit[k]["p95"].as_f64().unwrap(),
+        );
+        assert!(0.0 < lo && lo <= hi, "{k}: {}", refit[k]);
+    }
+    // The generated sweep is a sweep file, with the refit.
+    let sweep = std::fs::read_to_string(dir.join("a/predict.toml")).unwrap();
+    assert!(sweep.contains("[refit]"), "{sweep}");
+    // Without the refit: the scenario's drift in every sample, and no refit block.
+    let o = bench(&[
+        "predict",
+        s.to_str().unwrap(),
+        "--samples",
+        "2",
+        "--seeds",
+        "1",
+        "--no-refit",
+        "--quiet",
+        "--json",
+        "--out",
+        dir.join("d").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v.get("refit").is_none(), "{v}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -180,6 +218,24 @@ fn bad_arguments_are_refused_before_any_work() {
         vec!["experiment", "positioning", "--cmm-sd-mm", "-1"],
         vec!["experiment", "workspace", "no/such.toml"],
         vec!["predict", "scenarios/paper_assisted.toml", "--samples", "1"],
+        vec![
+            "predict",
+            "scenarios/paper_assisted.toml",
+            "--refit-seeds",
+            "1",
+        ],
+        vec![
+            "predict",
+            "scenarios/paper_assisted.toml",
+            "--refit-rounds",
+            "0",
+        ],
+        vec![
+            "predict",
+            "scenarios/teleop_haptic.toml",
+            "--out",
+            "/nonexistent-surgbench/x",
+        ],
         vec!["predict", "no/such.toml"],
     ] {
         let o = bench(&args);

@@ -2,6 +2,13 @@
 //! every uncalibrated parameter ([`crate::sources::PRIORS`]) × seeds, sampled by a Latin
 //! hypercube and run on the sweep engine; its percentiles, the trial-to-trial sd and a
 //! first-order sensitivity table.
+//!
+//! A posterior predictive: in each sample's world the operator's drift is refitted on the
+//! paper's unassisted figures before the sample's runs (the sweep's `[refit]`,
+//! [`crate::calibrate::fit_drift`]: the sample's scenario run unassisted on the same seeds
+//! from 1001 in every round and every sample, a proportional step, then secant steps), so that
+//! no sample disagrees with the one calibration the bench has. The spread of the refitted drift
+//! and where each refit landed are reported beside the metrics.
 
 pub mod stats;
 
@@ -17,8 +24,8 @@ use std::sync::atomic::AtomicBool;
 /// `surgbench predict`.
 #[derive(Args, Debug)]
 pub struct PredictArgs {
-    /// The scenario to predict (its calibrated operator stays; every prior of
-    /// `sources::PRIORS` is sampled).
+    /// The scenario to predict (a handheld one): every prior of `sources::PRIORS` is sampled,
+    /// and in each sample the operator's drift is refitted on the unassisted figures.
     pub file: PathBuf,
     /// Latin-hypercube samples of the priors.
     #[arg(long, default_value_t = 64)]
@@ -33,6 +40,18 @@ pub struct PredictArgs {
     /// results/predict-NAME.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Unassisted seeds per round of each sample's refit of the operator's drift (from 1001,
+    /// the same in every round and sample).
+    #[arg(long, default_value_t = DEFAULT_REFIT_SEEDS)]
+    pub refit_seeds: u32,
+    /// Rounds of each sample's refit (the first a proportional step, then secant steps; the
+    /// last is measured and used).
+    #[arg(long, default_value_t = DEFAULT_REFIT_ROUNDS)]
+    pub refit_rounds: usize,
+    /// Keep the scenario's calibrated drift in every sample (no refit: a prior predictive,
+    /// about 20 times faster).
+    #[arg(long)]
+    pub no_refit: bool,
     /// Worker threads (default: every core).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -42,6 +61,40 @@ pub struct PredictArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Seeds per round of a sample's refit: at 40 the mean unassisted errors' standard errors are
+/// about 0.06 mm (sd ≈ 0.36 mm in depth and across the path, measured on seeds 1001–1010), 7 %
+/// of the targets; the seeds are common to every sample, so their draw moves every sample's
+/// refit alike rather than spreading them.
+pub const DEFAULT_REFIT_SEEDS: u32 = 40;
+/// Rounds of a sample's refit: a proportional step and a secant step, and the round that
+/// measures where they landed.
+pub const DEFAULT_REFIT_ROUNDS: usize = 3;
+
+/// The spread of the samples' refits of the operator's drift.
+#[derive(Clone, Debug, Serialize)]
+pub struct RefitSpread {
+    /// Seeds per round, their first, and the rounds.
+    pub seeds: u32,
+    /// First seed of every round.
+    pub first_seed: u64,
+    /// Rounds.
+    pub rounds: usize,
+    /// The scenario's calibrated drift RMS where every refit started (mm), [X_s, Y_s, Z_s]
+    /// (the first sample's: the same in all).
+    pub start_drift_rms_mm: [f64; 3],
+    /// The refitted drift RMS across the path, Y_s, over the samples (mm).
+    pub drift_y_mm: Interval,
+    /// The refitted drift RMS in depth, Z_s (mm).
+    pub drift_z_mm: Interval,
+    /// The unassisted mean depth error (as tracked) where each refit landed (mm; target 0.77).
+    pub landed_depth_mm: Interval,
+    /// The same across the path (mm; target 1.08).
+    pub landed_horizontal_mm: Interval,
+    /// The largest |landed − target| over the samples, in the landing's standard errors
+    /// (depth, horizontal).
+    pub max_miss_se: [f64; 2],
 }
 
 /// One parameter's first-order sensitivity.
@@ -95,6 +148,9 @@ pub struct Prediction {
     pub runs_crossing: usize,
     /// First-order indices, largest first.
     pub sensitivity: Vec<Sensitivity>,
+    /// The samples' refits of the operator's drift (absent with `--no-refit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refit: Option<RefitSpread>,
 }
 
 /// The tracker-measured figures.
@@ -128,8 +184,15 @@ fn value(p: &Prior, u: f64) -> toml::Value {
     }
 }
 
-/// The sweep file of a prediction: one linked axis of every prior, one entry per sample.
-pub fn sweep_text(scenario: &Path, samples: usize, seeds: u64, seed: u64) -> String {
+/// The sweep file of a prediction: one linked axis of every prior, one entry per sample, and
+/// the refit of each sample's operator drift (`refit`: seeds per round, rounds).
+pub fn sweep_text(
+    scenario: &Path,
+    samples: usize,
+    seeds: u64,
+    seed: u64,
+    refit: Option<(u32, usize)>,
+) -> String {
     let lhs = stats::latin_hypercube(samples, PRIORS.len(), seed);
     let keys: Vec<&str> = PRIORS.iter().map(|p| p.key).collect();
     let rows: Vec<toml::Value> = lhs
@@ -158,6 +221,12 @@ pub fn sweep_text(scenario: &Path, samples: usize, seeds: u64, seed: u64) -> Str
     );
     t.insert("seeds".into(), toml::Value::Integer(seeds as i64));
     t.insert("axes".into(), toml::Value::Table(axes));
+    if let Some((n, rounds)) = refit {
+        let mut r = toml::Table::new();
+        r.insert("seeds".into(), toml::Value::Integer(n as i64));
+        r.insert("rounds".into(), toml::Value::Integer(rounds as i64));
+        t.insert("refit".into(), toml::Value::Table(r));
+    }
     format!(
         "# Generated by `surgbench predict`; rerun or shard it like any sweep.\n{}",
         toml::to_string(&t).unwrap_or_default()
@@ -179,8 +248,24 @@ pub fn run(
     if a.jobs == Some(0) {
         return Err(UserError::input("--jobs = 0: must be at least 1"));
     }
+    use crate::sweep::def::{MAX_REFIT_ROUNDS, MAX_REFIT_SEEDS};
+    if !a.no_refit
+        && (!(2..=MAX_REFIT_SEEDS).contains(&a.refit_seeds)
+            || !(1..=MAX_REFIT_ROUNDS).contains(&a.refit_rounds))
+    {
+        return Err(UserError::input(format!(
+            "--refit-seeds = {}, --refit-rounds = {}: must be 2 ≤ seeds ≤ {MAX_REFIT_SEEDS} and 1 ≤ rounds ≤ {MAX_REFIT_ROUNDS}",
+            a.refit_seeds, a.refit_rounds
+        )));
+    }
     // Check the scenario before writing anything.
     let loaded = crate::compile::load(&a.file)?;
+    if loaded.master_urdf_path.is_some() {
+        return Err(UserError::input(format!(
+            "{}: predict needs a handheld scenario (its errors as tracked and the unassisted calibration are the handheld paper's); this one is teleoperated",
+            a.file.display()
+        )));
+    }
     let scenario = std::fs::canonicalize(&a.file)
         .map_err(|e| UserError::input(format!("{}: {e}", a.file.display())))?;
     let out = a
@@ -190,7 +275,8 @@ pub fn run(
     std::fs::create_dir_all(&out)
         .map_err(|e| UserError::failure(format!("{}: {e}", out.display())))?;
     let sweep_file = out.join("predict.toml");
-    let text = sweep_text(&scenario, a.samples, a.seeds, a.seed);
+    let refit = (!a.no_refit).then_some((a.refit_seeds, a.refit_rounds));
+    let text = sweep_text(&scenario, a.samples, a.seeds, a.seed, refit);
     crate::output::write_atomic(&sweep_file, text.as_bytes())?;
     let sw = crate::sweep::def::load(&sweep_file)?;
     let runs_dir = out.join("runs");
@@ -236,6 +322,7 @@ struct Run {
     truth: [f64; 3],
     tracked: [f64; 3],
     crossings: u64,
+    refit: Option<crate::sweep::lines::CellRefit>,
 }
 
 fn metric(m: &serde_json::Value, block: &str, key: &str) -> Option<f64> {
@@ -296,6 +383,7 @@ fn summarise(
                 .get("safety_crossings")
                 .and_then(|v| v.as_u64())
                 .unwrap_or(0),
+            refit: l.refit,
         });
     }
     let n_samples = runs.iter().map(|r| r.sample + 1).max().unwrap_or(0);
@@ -347,6 +435,39 @@ fn summarise(
         })
         .collect();
     sensitivity.sort_by(|a, b| b.first_order_index.total_cmp(&a.first_order_index));
+    // Each sample's refit (its first run's line: every line of a cell carries the same).
+    let mut fit_of = vec![None; n_samples];
+    for r in &runs {
+        if let Some(f) = &r.refit {
+            fit_of[r.sample].get_or_insert(f);
+        }
+    }
+    let fits: Vec<&crate::sweep::lines::CellRefit> = fit_of.into_iter().flatten().collect();
+    let refit = fits.first().map(|f0| {
+        use crate::calibrate::{PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM};
+        let over = |g: &dyn Fn(&crate::sweep::lines::CellRefit) -> f64| -> Interval {
+            stats::interval(&fits.iter().map(|f| g(f)).collect::<Vec<_>>())
+        };
+        let miss = |g: &dyn Fn(&crate::sweep::lines::CellRefit) -> f64| -> f64 {
+            fits.iter().map(|f| g(f)).fold(0.0, f64::max)
+        };
+        RefitSpread {
+            seeds: f0.seeds,
+            first_seed: f0.first_seed,
+            rounds: f0.rounds,
+            start_drift_rms_mm: f0.start_drift_rms_m.map(|d| d * 1e3),
+            drift_y_mm: over(&|f| f.drift_rms_m[1] * 1e3),
+            drift_z_mm: over(&|f| f.drift_rms_m[2] * 1e3),
+            landed_depth_mm: over(&|f| f.depth_mm),
+            landed_horizontal_mm: over(&|f| f.horizontal_mm),
+            max_miss_se: [
+                miss(&|f| (f.depth_mm - PAPER_UNASSISTED_DEPTH_MM).abs() / f.depth_se_mm),
+                miss(&|f| {
+                    (f.horizontal_mm - PAPER_UNASSISTED_HORIZONTAL_MM).abs() / f.horizontal_se_mm
+                }),
+            ],
+        }
+    });
     Ok(Prediction {
         scenario: name.into(),
         samples: n_samples,
@@ -369,6 +490,7 @@ fn summarise(
         safety_crossings: runs.iter().map(|r| r.crossings).sum(),
         runs_crossing: runs.iter().filter(|r| r.crossings > 0).count(),
         sensitivity,
+        refit,
     })
 }
 
@@ -419,6 +541,35 @@ pub fn table(p: &Prediction) -> String {
         "safety-boundary crossings: {} in {} of the runs",
         p.safety_crossings, p.runs_crossing
     );
+    match &p.refit {
+        Some(r) => {
+            let _ = writeln!(
+                s,
+                "\noperator drift refitted in each sample on the paper's unassisted figures ({} rounds × seeds {}–{}), from y {:.3}, z {:.3} mm:",
+                r.rounds,
+                r.first_seed,
+                r.first_seed + r.seeds as u64 - 1,
+                r.start_drift_rms_mm[1],
+                r.start_drift_rms_mm[2]
+            );
+            let _ = writeln!(
+                s,
+                "  drift RMS y {} mm, z {} mm; landed at depth {} mm (target 0.77), horizontal {} mm (target 1.08); worst sample {:.1} and {:.1} standard errors off",
+                iv(&r.drift_y_mm),
+                iv(&r.drift_z_mm),
+                iv(&r.landed_depth_mm),
+                iv(&r.landed_horizontal_mm),
+                r.max_miss_se[0],
+                r.max_miss_se[1]
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "\noperator drift: the scenario's calibration in every sample (--no-refit: a prior predictive)"
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "\nsensitivity of the mean combined error (first-order index, given-data estimator over {} samples; below ≈ {:.2} it is within noise):",
