@@ -371,6 +371,34 @@ fn malformed_urdf() {
     );
 }
 
+/// The tool-side marker (the default record) needs the grinder's link, `tool`: a robot without
+/// one is refused naming the key, not read from the base marker under the tool marker's name.
+#[test]
+fn a_tool_marker_on_a_robot_without_a_tool_link() {
+    let meshes = repo().join("models/handheld/meshes");
+    let urdf = std::fs::read_to_string(repo().join("models/handheld/handheld.urdf"))
+        .unwrap()
+        .replace(
+            "filename=\"meshes/",
+            &format!("filename=\"{}/", meshes.display()),
+        )
+        .replace("\"tool\"", "\"grinder\"");
+    assert!(!urdf.contains("\"tool\""));
+    let text = set_line(&base_scenario(), "urdf", "urdf = \"no_tool.urdf\"");
+    let err = rejects_with(
+        "no-tool-link",
+        &text,
+        &[
+            "tracker.record",
+            "tool_marker",
+            "no_tool.urdf",
+            "base_and_fk",
+        ],
+        &[("no_tool.urdf", urdf.as_bytes())],
+    );
+    assert!(err.contains("no link named `tool`"), "{err}");
+}
+
 #[test]
 fn bone_mesh_that_is_not_an_stl() {
     let text = set_line(&base_scenario(), "mesh", "mesh = \"garbage.stl\"");

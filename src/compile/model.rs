@@ -234,6 +234,18 @@ impl Model {
             &s.urdf_path.display().to_string(),
         )
         .map_err(|e| urdf_error(e.to_string()))?;
+        // The tool-side marker sits on the grinder's link; a robot without one cannot be read
+        // so (and is not silently read from the base instead).
+        if s.master_urdf_path.is_none()
+            && sc.tracker.record == crate::sensors::tracker::RecordReading::ToolMarker
+            && !robot.robot.links.iter().any(|l| l.name == "tool")
+        {
+            return Err(UserError::input(format!(
+                "{}: tracker.record = \"tool_marker\": the robot {} has no link named `tool` (the grinder) to carry the marker; name the grinder's link `tool`, or set tracker.record = \"base_and_fk\"",
+                s.file.display(),
+                s.urdf_path.display()
+            )));
+        }
         // The drives are the user's URDF's (a unit as built deviates in its parts, not in its
         // motors; its generated model below carries the shipped drives).
         let actuator = robot.extensions.actuators.first().cloned().ok_or_else(|| {
