@@ -31,6 +31,13 @@ pub const PAPER_UNASSISTED_DEPTH_MM: f64 = 0.77;
 pub const PAPER_UNASSISTED_HORIZONTAL_MM: f64 = 1.08;
 /// Combined.
 pub const PAPER_UNASSISTED_COMBINED_MM: f64 = 1.380;
+/// The paper's ± on the unassisted depth (docs/references.md §4), read as the sd over its
+/// repetitions.
+pub const PAPER_UNASSISTED_DEPTH_SD_MM: f64 = 0.29;
+/// The same, horizontal.
+pub const PAPER_UNASSISTED_HORIZONTAL_SD_MM: f64 = 0.41;
+/// The paper's repetitions of each condition (docs/references.md §4).
+pub const PAPER_REPETITIONS: u32 = 5;
 /// The paper's assisted figures are not in docs/references.md: the bench predicts them.
 /// First seed of the calibration runs (the scenarios use 1…5).
 pub const CALIBRATION_SEED: u64 = 1001;

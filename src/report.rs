@@ -1,7 +1,8 @@
 //! Text reports of grinding runs.
 
 use crate::calibrate::{
-    PAPER_UNASSISTED_COMBINED_MM, PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM,
+    PAPER_UNASSISTED_COMBINED_MM, PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_DEPTH_SD_MM,
+    PAPER_UNASSISTED_HORIZONTAL_MM, PAPER_UNASSISTED_HORIZONTAL_SD_MM,
 };
 use crate::run::ScenarioResult;
 use std::fmt::Write as _;
@@ -70,8 +71,8 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
         "{:<24} {:>7}  {:>15}  {:>15}  {:>15}",
         "paper, unassisted",
         5,
-        format!("{PAPER_UNASSISTED_DEPTH_MM:.2} ± 0.29"),
-        format!("{PAPER_UNASSISTED_HORIZONTAL_MM:.2} ± 0.41"),
+        format!("{PAPER_UNASSISTED_DEPTH_MM:.2} ± {PAPER_UNASSISTED_DEPTH_SD_MM:.2}"),
+        format!("{PAPER_UNASSISTED_HORIZONTAL_MM:.2} ± {PAPER_UNASSISTED_HORIZONTAL_SD_MM:.2}"),
         format!("{PAPER_UNASSISTED_COMBINED_MM:.3}")
     );
     let _ = writeln!(

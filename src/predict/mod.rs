@@ -72,6 +72,46 @@ pub const DEFAULT_REFIT_SEEDS: u32 = 40;
 /// measures where they landed.
 pub const DEFAULT_REFIT_ROUNDS: usize = 3;
 
+/// The 95 % point of χ² with 2 degrees of freedom: a sample is consistent with the paper's
+/// unassisted figures when its refit's landing lies within it ([`misfit`]).
+pub const CONSISTENT_CHI2: f64 = 5.991;
+
+/// How far a sample's refit landed from the paper's unassisted figures, as χ² over depth and
+/// horizontal: each miss over the combined standard error of the paper's 5-trial mean (its ±
+/// read as the sd over the repetitions: 0.29/√5 = 0.130 and 0.41/√5 = 0.183 mm) and the refit's
+/// own mean over its seeds. A sample beyond [`CONSISTENT_CHI2`] is a world the unassisted
+/// figures rule out whatever its drift (a rejection step of approximate Bayesian computation):
+/// it is left out of the prediction and counted.
+pub fn misfit(f: &crate::sweep::lines::CellRefit) -> f64 {
+    use crate::calibrate::*;
+    let n = PAPER_REPETITIONS as f64;
+    let z2 = |landed: f64, target: f64, sd: f64, se: f64| {
+        (landed - target).powi(2) / (sd * sd / n + se * se)
+    };
+    z2(
+        f.depth_mm,
+        PAPER_UNASSISTED_DEPTH_MM,
+        PAPER_UNASSISTED_DEPTH_SD_MM,
+        f.depth_se_mm,
+    ) + z2(
+        f.horizontal_mm,
+        PAPER_UNASSISTED_HORIZONTAL_MM,
+        PAPER_UNASSISTED_HORIZONTAL_SD_MM,
+        f.horizontal_se_mm,
+    )
+}
+
+/// The figures over every sample, before the consistent ones are kept.
+#[derive(Clone, Debug, Serialize)]
+pub struct EverySample {
+    /// Per-trial combined error, true (mm).
+    pub combined_mm: Interval,
+    /// Per-trial combined error, as tracked (mm).
+    pub combined_as_tracked_mm: Interval,
+    /// The mean over a sample's seeds, combined, as tracked (mm).
+    pub experiment_mean_combined_as_tracked_mm: Interval,
+}
+
 /// The spread of the samples' refits of the operator's drift.
 #[derive(Clone, Debug, Serialize)]
 pub struct RefitSpread {
@@ -84,7 +124,7 @@ pub struct RefitSpread {
     /// The scenario's calibrated drift RMS where every refit started (mm), [X_s, Y_s, Z_s]
     /// (the first sample's: the same in all).
     pub start_drift_rms_mm: [f64; 3],
-    /// The refitted drift RMS across the path, Y_s, over the samples (mm).
+    /// The refitted drift RMS across the path, Y_s, over the samples kept (mm).
     pub drift_y_mm: Interval,
     /// The refitted drift RMS in depth, Z_s (mm).
     pub drift_z_mm: Interval,
@@ -95,6 +135,16 @@ pub struct RefitSpread {
     /// The largest |landed − target| over the samples, in the landing's standard errors
     /// (depth, horizontal).
     pub max_miss_se: [f64; 2],
+    /// Samples whose refit landed within [`CONSISTENT_CHI2`] of the paper's unassisted figures
+    /// ([`misfit`]): the prediction's figures are theirs.
+    pub consistent_samples: usize,
+    /// The samples (cells) left out, as the unassisted figures rule them out.
+    pub rejected_samples: Vec<usize>,
+    /// The standard errors of the paper's 5-trial means that [`misfit`] uses (mm): depth,
+    /// horizontal.
+    pub paper_se_mm: [f64; 2],
+    /// The figures over every sample, the rejected ones included.
+    pub every_sample: EverySample,
 }
 
 /// One parameter's first-order sensitivity.
@@ -115,6 +165,10 @@ pub struct Sensitivity {
     pub first_order_index_as_tracked: f64,
     /// Where the prior comes from.
     pub source: String,
+    /// The 5th and 95th percentiles of the parameter over the samples kept (those consistent
+    /// with the unassisted figures), for a number prior: how far those figures narrow it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consistent_range: Option<[f64; 2]>,
 }
 
 /// The prediction.
@@ -341,7 +395,7 @@ fn summarise(
         |e: &dyn std::fmt::Display| UserError::failure(format!("{}: {e}", runs_file.display()));
     // Line by line, as the sweep engine reads its runs: a large prediction's file stays on disk.
     let file = std::fs::File::open(runs_file).map_err(|e| failure(&e))?;
-    let mut runs = Vec::new();
+    let mut runs: Vec<Run> = Vec::new();
     let mut diverged = 0;
     for line in std::io::BufReader::new(file).lines() {
         let line = line.map_err(|e| failure(&e))?;
@@ -387,6 +441,56 @@ fn summarise(
         });
     }
     let n_samples = runs.iter().map(|r| r.sample + 1).max().unwrap_or(0);
+    // The posterior: the samples whose refit could land on the paper's unassisted figures.
+    let mut rejected: Vec<usize> = runs
+        .iter()
+        .filter(|r| {
+            r.refit
+                .as_ref()
+                .is_some_and(|f| misfit(f) > CONSISTENT_CHI2)
+        })
+        .map(|r| r.sample)
+        .collect();
+    rejected.dedup();
+    let every = EverySample {
+        combined_mm: stats::interval(&runs.iter().map(|r| r.truth[2]).collect::<Vec<_>>()),
+        combined_as_tracked_mm: stats::interval(
+            &runs.iter().map(|r| r.tracked[2]).collect::<Vec<_>>(),
+        ),
+        experiment_mean_combined_as_tracked_mm: {
+            let mut g = vec![Vec::new(); n_samples];
+            for r in &runs {
+                g[r.sample].push(r.tracked[2]);
+            }
+            stats::interval(
+                &g.iter()
+                    .filter(|v| !v.is_empty())
+                    .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+                    .collect::<Vec<_>>(),
+            )
+        },
+    };
+    // Each sample's refit (its first run's line: every line of a cell carries the same).
+    let mut fit_of = vec![None; n_samples];
+    for r in &runs {
+        if let Some(f) = &r.refit {
+            fit_of[r.sample].get_or_insert(f.clone());
+        }
+    }
+    let kept = runs
+        .iter()
+        .filter(|r| !rejected.contains(&r.sample))
+        .count();
+    let kept_fits: Vec<crate::sweep::lines::CellRefit> = fit_of
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| kept == 0 || !rejected.contains(i))
+        .filter_map(|(_, f)| f.clone())
+        .collect();
+    let all_fits: Vec<crate::sweep::lines::CellRefit> = fit_of.into_iter().flatten().collect();
+    if kept > 0 {
+        runs.retain(|r| !rejected.contains(&r.sample));
+    }
     let by_sample = |f: &dyn Fn(&Run) -> f64| -> Vec<Vec<f64>> {
         let mut g = vec![Vec::new(); n_samples];
         for r in &runs {
@@ -431,33 +535,33 @@ fn summarise(
                 first_order_index_as_tracked: stats::first_order_index(&x, &tracked_means, bins)
                     .unwrap_or(0.0),
                 source: p.source.into(),
+                consistent_range: (p.choices.is_empty() && !p.is_seed()).then(|| {
+                    let i = stats::interval(&x);
+                    [p.at(i.p05), p.at(i.p95)]
+                }),
             }
         })
         .collect();
     sensitivity.sort_by(|a, b| b.first_order_index.total_cmp(&a.first_order_index));
-    // Each sample's refit (its first run's line: every line of a cell carries the same).
-    let mut fit_of = vec![None; n_samples];
-    for r in &runs {
-        if let Some(f) = &r.refit {
-            fit_of[r.sample].get_or_insert(f);
-        }
-    }
-    let fits: Vec<&crate::sweep::lines::CellRefit> = fit_of.into_iter().flatten().collect();
-    let refit = fits.first().map(|f0| {
+    let refit = all_fits.first().map(|f0| {
         use crate::calibrate::{PAPER_UNASSISTED_DEPTH_MM, PAPER_UNASSISTED_HORIZONTAL_MM};
+        // Where the refits landed, over every sample; the drift, over the samples kept.
         let over = |g: &dyn Fn(&crate::sweep::lines::CellRefit) -> f64| -> Interval {
-            stats::interval(&fits.iter().map(|f| g(f)).collect::<Vec<_>>())
+            stats::interval(&all_fits.iter().map(g).collect::<Vec<_>>())
+        };
+        let over_kept = |g: &dyn Fn(&crate::sweep::lines::CellRefit) -> f64| -> Interval {
+            stats::interval(&kept_fits.iter().map(g).collect::<Vec<_>>())
         };
         let miss = |g: &dyn Fn(&crate::sweep::lines::CellRefit) -> f64| -> f64 {
-            fits.iter().map(|f| g(f)).fold(0.0, f64::max)
+            all_fits.iter().map(g).fold(0.0, f64::max)
         };
         RefitSpread {
             seeds: f0.seeds,
             first_seed: f0.first_seed,
             rounds: f0.rounds,
             start_drift_rms_mm: f0.start_drift_rms_m.map(|d| d * 1e3),
-            drift_y_mm: over(&|f| f.drift_rms_m[1] * 1e3),
-            drift_z_mm: over(&|f| f.drift_rms_m[2] * 1e3),
+            drift_y_mm: over_kept(&|f| f.drift_rms_m[1] * 1e3),
+            drift_z_mm: over_kept(&|f| f.drift_rms_m[2] * 1e3),
             landed_depth_mm: over(&|f| f.depth_mm),
             landed_horizontal_mm: over(&|f| f.horizontal_mm),
             max_miss_se: [
@@ -466,6 +570,21 @@ fn summarise(
                     (f.horizontal_mm - PAPER_UNASSISTED_HORIZONTAL_MM).abs() / f.horizontal_se_mm
                 }),
             ],
+            consistent_samples: if kept == 0 {
+                0
+            } else {
+                n_samples - rejected.len()
+            },
+            rejected_samples: rejected.clone(),
+            paper_se_mm: {
+                use crate::calibrate::*;
+                let n = (PAPER_REPETITIONS as f64).sqrt();
+                [
+                    PAPER_UNASSISTED_DEPTH_SD_MM / n,
+                    PAPER_UNASSISTED_HORIZONTAL_SD_MM / n,
+                ]
+            },
+            every_sample: every.clone(),
         }
     });
     Ok(Prediction {
@@ -498,11 +617,22 @@ fn summarise(
 pub fn table(p: &Prediction) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
+    let used = match &p.refit {
+        Some(r) if r.consistent_samples > 0 => r.consistent_samples,
+        _ => p.samples,
+    };
     let iv = |i: &Interval| format!("{:.3} [{:.3}, {:.3}]", i.median, i.p05, i.p95);
     let _ = writeln!(
         s,
-        "prediction for {}: {} prior samples × {} seeds ({} diverged), median [5 %, 95 %] in mm",
-        p.scenario, p.samples, p.seeds, p.diverged
+        "prediction for {}: {} prior samples{} × {} seeds ({} diverged), median [5 %, 95 %] in mm",
+        p.scenario,
+        p.samples,
+        p.refit.as_ref().map_or(String::new(), |r| format!(
+            " ({} consistent with the unassisted figures)",
+            r.consistent_samples
+        )),
+        p.seeds,
+        p.diverged
     );
     let _ = writeln!(
         s,
@@ -554,14 +684,56 @@ pub fn table(p: &Prediction) -> String {
             );
             let _ = writeln!(
                 s,
-                "  drift RMS y {} mm, z {} mm; landed at depth {} mm (target 0.77), horizontal {} mm (target 1.08); worst sample {:.1} and {:.1} standard errors off",
-                iv(&r.drift_y_mm),
-                iv(&r.drift_z_mm),
+                "  landed at depth {} mm (target 0.77), horizontal {} mm (target 1.08); worst sample {:.1} and {:.1} of its seeds' standard errors off",
                 iv(&r.landed_depth_mm),
                 iv(&r.landed_horizontal_mm),
                 r.max_miss_se[0],
                 r.max_miss_se[1]
             );
+            if r.consistent_samples == 0 {
+                let _ = writeln!(
+                    s,
+                    "  NO sample is consistent with the unassisted figures: the figures above are over every sample, and describe worlds the paper's data rule out"
+                );
+            } else {
+                let _ = writeln!(
+                    s,
+                    "  {} of the {} samples consistent with them (χ² ≤ {CONSISTENT_CHI2} over depth and horizontal, against the paper's 5-trial standard errors {:.3} and {:.3} mm and the refit's own): the figures above are theirs",
+                    r.consistent_samples, p.samples, r.paper_se_mm[0], r.paper_se_mm[1]
+                );
+                let _ = writeln!(
+                    s,
+                    "  over every sample, the rejected ones included: combined per trial {} true, {} as tracked; mean of the seeds as tracked {}",
+                    iv(&r.every_sample.combined_mm),
+                    iv(&r.every_sample.combined_as_tracked_mm),
+                    iv(&r.every_sample.experiment_mean_combined_as_tracked_mm)
+                );
+            }
+            let _ = writeln!(
+                s,
+                "  refitted drift RMS over the samples kept: y {} mm, z {} mm",
+                iv(&r.drift_y_mm),
+                iv(&r.drift_z_mm)
+            );
+            // The priors the unassisted figures narrow: the samples kept leave out one end.
+            let q = |x: &Sensitivity, v: f64| {
+                if x.log && x.prior[0] > 0.0 {
+                    (v / x.prior[0]).ln() / (x.prior[1] / x.prior[0]).ln()
+                } else {
+                    (v - x.prior[0]) / (x.prior[1] - x.prior[0])
+                }
+            };
+            for x in &p.sensitivity {
+                if let Some([lo, hi]) = x.consistent_range {
+                    if q(x, lo) > 0.15 || q(x, hi) < 0.85 {
+                        let _ = writeln!(
+                            s,
+                            "  the unassisted figures narrow {}: prior {:.3e}–{:.3e}, the samples kept span {lo:.3e}–{hi:.3e} (5–95 %)",
+                            x.parameter, x.prior[0], x.prior[1]
+                        );
+                    }
+                }
+            }
         }
         None => {
             let _ = writeln!(
@@ -572,9 +744,8 @@ pub fn table(p: &Prediction) -> String {
     }
     let _ = writeln!(
         s,
-        "\nsensitivity of the mean combined error (first-order index, given-data estimator over {} samples; below ≈ {:.2} it is within noise):",
-        p.samples,
-        2.0 / (p.samples as f64).sqrt()
+        "\nsensitivity of the mean combined error (first-order index, given-data estimator over {used} samples; below ≈ {:.2} it is within noise):",
+        2.0 / (used as f64).sqrt()
     );
     let _ = writeln!(
         s,
