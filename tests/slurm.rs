@@ -2,7 +2,8 @@
 //! (munged, slurmctld, slurmd; all state in a temporary folder), `deploy/slurm/sweep.sbatch`
 //! submits `tests/sweeps/small.toml` as 3 shards (at most 2 at a time) and a merge job chained
 //! after them, and the merged result must equal an unsharded run of the same sweep byte for
-//! byte. Skips with a note when Slurm is not installed (`.ci/run` installs slurm-wlm and munge).
+//! byte; the same for `tests/sweeps/refit.toml`, a sweep that refits each cell's operator drift
+//! (`predict`'s kind), sharded by whole cells. Skips with a note when Slurm is not installed (`.ci/run` installs slurm-wlm and munge).
 
 mod common;
 use common::{output_text, SHARD_VARS};
@@ -11,6 +12,8 @@ use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 const SWEEP: &str = "tests/sweeps/small.toml";
+/// A sweep with `[refit]` (predict's kind): it shards by whole cells, each fitted in one task.
+const REFIT_SWEEP: &str = "tests/sweeps/refit.toml";
 const SHARDS: usize = 3;
 const THROTTLE: usize = 2;
 /// How long the array and the merge may take together.
@@ -173,9 +176,6 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
         );
         return;
     }
-    let bin = env!("CARGO_BIN_EXE_surgbench");
-    let sweep = repo().join(SWEEP);
-    assert!(sweep.is_file(), "{} is missing", sweep.display());
 
     let dir = std::env::temp_dir().join(format!("surgbench-slurm-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -199,16 +199,29 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
         "{}/env names no SLURM_CONF",
         dir.display()
     );
+    for (tag, file) in [("small", SWEEP), ("refit", REFIT_SWEEP)] {
+        let sweep = repo().join(file);
+        assert!(sweep.is_file(), "{} is missing", sweep.display());
+        array_equals_unsharded(&env, &dir, &sweep, tag);
+    }
+    drop(cluster);
+}
+
+/// Submits `sweep` as the job array and the merge job, waits for them, and checks the merged
+/// result against an unsharded run of the same sweep, byte for byte (folders `TAG-sharded` and
+/// `TAG-unsharded` in `dir`).
+fn array_equals_unsharded(env: &[(String, String)], dir: &Path, sweep: &Path, tag: &str) {
+    let bin = env!("CARGO_BIN_EXE_surgbench");
     let cache = dir.join("cache");
 
     // Submit: the job array and the merge job, the ids on the last line.
-    let out = dir.join("sharded");
+    let out = dir.join(format!("{tag}-sharded"));
     let mut submit = Command::new("bash");
     submit
         .arg(repo().join("deploy/slurm/sweep.sbatch"))
         .current_dir(repo())
         .envs(env.iter().map(|(k, v)| (k, v)))
-        .env("SWEEP", &sweep)
+        .env("SWEEP", sweep)
         .env("OUT", &out)
         .env("SHARDS", SHARDS.to_string())
         .env("THROTTLE", THROTTLE.to_string())
@@ -243,7 +256,7 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
     // Wait until neither the array nor the merge is queued or running.
     let jobs = format!("{array},{merge}");
     loop {
-        let q = slurm(&env, "squeue", &["-h", "-o", "%i %T %r", "-j", &jobs]);
+        let q = slurm(env, "squeue", &["-h", "-o", "%i %T %r", "-j", &jobs]);
         let (qout, qerr) = (
             String::from_utf8_lossy(&q.stdout).into_owned(),
             String::from_utf8_lossy(&q.stderr).into_owned(),
@@ -256,14 +269,14 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
             t.elapsed() < TIMEOUT,
             "the sweep's jobs (array {array}, merge {merge}) are not done after {} s; squeue:\n{qout}{qerr}\n{}",
             TIMEOUT.as_secs(),
-            logs(&dir, &out)
+            logs(dir, &out)
         );
         std::thread::sleep(Duration::from_secs(1));
     }
     eprintln!("array and merge done in {:.1} s", t.elapsed().as_secs_f64());
 
     // Every task and the merge completed with exit code 0; the array ran throttled.
-    let tasks = slurm(&env, "scontrol", &["-o", "show", "job", &array]);
+    let tasks = slurm(env, "scontrol", &["-o", "show", "job", &array]);
     let tasks_text = String::from_utf8_lossy(&tasks.stdout).into_owned();
     let task_lines: Vec<&str> = tasks_text
         .lines()
@@ -277,7 +290,7 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
         "not all {SHARDS} array tasks completed:\n{}{}\n{}",
         job_states(&tasks_text),
         String::from_utf8_lossy(&tasks.stderr),
-        logs(&dir, &out)
+        logs(dir, &out)
     );
     assert!(
         task_lines
@@ -286,14 +299,14 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
         "the array is not throttled to {THROTTLE}:\n{}",
         job_states(&tasks_text)
     );
-    let m = slurm(&env, "scontrol", &["-o", "show", "job", &merge]);
+    let m = slurm(env, "scontrol", &["-o", "show", "job", &merge]);
     let m_text = String::from_utf8_lossy(&m.stdout).into_owned();
     assert!(
         m_text.contains("JobState=COMPLETED") && m_text.contains(" ExitCode=0:0"),
         "the merge job {merge} did not complete:\n{}{}\n{}",
         job_states(&m_text),
         String::from_utf8_lossy(&m.stderr),
-        logs(&dir, &out)
+        logs(dir, &out)
     );
     for i in 0..SHARDS {
         let shard = out.join(format!("shard-{i}-of-{SHARDS}"));
@@ -301,12 +314,12 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
             shard.join("runs.jsonl").is_file(),
             "{}/runs.jsonl is missing\n{}",
             shard.display(),
-            logs(&dir, &out)
+            logs(dir, &out)
         );
     }
 
     // The same sweep in one process.
-    let other = dir.join("unsharded");
+    let other = dir.join(format!("{tag}-unsharded"));
     let mut run = Command::new(bin);
     run.arg("sweep")
         .arg(&sweep)
@@ -329,9 +342,8 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
     assert!(
         !runs.trim().is_empty(),
         "the merged runs.jsonl is empty\n{}",
-        logs(&dir, &out)
+        logs(dir, &out)
     );
     assert_same_file(&out.join("runs.jsonl"), &other.join("runs.jsonl"));
     assert_same_file(&out.join("summary.json"), &other.join("summary.json"));
-    drop(cluster);
 }
