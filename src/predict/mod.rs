@@ -777,3 +777,35 @@ pub fn table(p: &Prediction) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn landing(depth: f64, horizontal: f64, se: f64) -> crate::sweep::lines::CellRefit {
+        crate::sweep::lines::CellRefit {
+            drift_rms_m: [1e-3; 3],
+            drift_rms_se_m: [0.0; 3],
+            start_drift_rms_m: [1e-3; 3],
+            depth_mm: depth,
+            horizontal_mm: horizontal,
+            depth_se_mm: se,
+            horizontal_se_mm: se,
+            rounds: 3,
+            seeds: 40,
+            first_seed: 1001,
+        }
+    }
+
+    #[test]
+    fn the_misfit_weighs_each_miss_by_the_paper_s_and_the_refit_s_standard_errors() {
+        assert_eq!(misfit(&landing(0.77, 1.08, 0.05)), 0.0);
+        // Two of the paper's 5-trial standard errors off in depth alone, the refit exact: χ² 4.
+        let se = 0.29 / 5f64.sqrt();
+        assert!((misfit(&landing(0.77 + 2.0 * se, 1.08, 0.0)) - 4.0).abs() < 1e-12);
+        // The refit's own standard error widens the allowance.
+        assert!(misfit(&landing(0.77 + 2.0 * se, 1.08, 0.1)) < 4.0);
+        // 0.3 mm off in both (the rejected samples' kind) is beyond the 95 % bound.
+        assert!(misfit(&landing(1.07, 1.38, 0.06)) > CONSISTENT_CHI2);
+    }
+}

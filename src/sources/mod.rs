@@ -648,7 +648,7 @@ pub const PRIORS: &[Prior] = &[
         hi: 5e-4,
         log: true,
         choices: &[],
-        source: "no figure: from the eye's resolution at a working distance (1 arcmin at 0.3 m: 0.09 mm) to a drawn line's width (0.5 mm)",
+        source: "docs/references.md §6: the eye resolves about 1′ (0.09 mm at 0.3 m); up to a drawn line's width (0.5 mm, no figure)",
     },
     Prior {
         key: "hand.mass_kg",
