@@ -322,7 +322,7 @@ fn array_equals_unsharded(env: &[(String, String)], dir: &Path, sweep: &Path, ta
     let other = dir.join(format!("{tag}-unsharded"));
     let mut run = Command::new(bin);
     run.arg("sweep")
-        .arg(&sweep)
+        .arg(sweep)
         .arg("--out")
         .arg(&other)
         .args(["--jobs", "2"])
