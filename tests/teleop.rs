@@ -54,27 +54,55 @@ fn teleop(r: &RunResult) -> &surgbench::run::TeleopMetrics {
         .expect("a teleoperated run reports the master's figures")
 }
 
+/// The haptic fixture lowers the teleoperated error: the paired difference (no haptics − haptic)
+/// over 20 seeds, with its 95 % interval, and no crossing with the fixture. Per seed it no longer
+/// holds since the law follows the registered path: a probe pick's offset sets a floor both
+/// conditions share (seed 3: 0.248 against 0.234 mm).
 #[test]
-fn haptic_fixture_beats_no_haptics_for_every_seed() {
-    let r = runs();
-    assert_eq!(r.haptic.runs.len(), 5);
-    assert_eq!(r.no_haptic.runs.len(), 5);
-    for (h, n) in r.haptic.runs.iter().zip(&r.no_haptic.runs) {
-        assert_eq!(h.seed, n.seed);
-        eprintln!(
-            "seed {}: combined haptic {:.3} mm, no haptics {:.3} mm",
-            h.seed, h.errors.combined_mm, n.errors.combined_mm
-        );
-        assert!(h.errors.samples > 1000 && n.errors.samples > 1000);
-        assert!(
-            h.errors.combined_mm < n.errors.combined_mm,
-            "seed {}: haptic {:.3} mm not below {:.3} mm",
-            h.seed,
-            h.errors.combined_mm,
-            n.errors.combined_mm
-        );
-        assert_eq!(h.safety_crossings, 0, "seed {}", h.seed);
-    }
+fn the_haptic_fixture_lowers_the_error_with_95_percent_confidence_over_20_seeds() {
+    let twenty = |name: &str| {
+        let mut s = load(name);
+        s.scenario.seed = 1;
+        s.scenario.repeats = 20;
+        run(&s)
+    };
+    let (h, n) = (
+        twenty("teleop_haptic.toml"),
+        twenty("teleop_no_haptic.toml"),
+    );
+    let d: Vec<f64> = h
+        .runs
+        .iter()
+        .zip(&n.runs)
+        .map(|(h, n)| {
+            assert_eq!(h.seed, n.seed);
+            assert!(h.errors.samples > 1000 && n.errors.samples > 1000);
+            assert_eq!(h.safety_crossings, 0, "seed {}", h.seed);
+            n.errors.combined_mm - h.errors.combined_mm
+        })
+        .collect();
+    let m = d.iter().sum::<f64>() / d.len() as f64;
+    let sd = (d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (d.len() - 1) as f64).sqrt();
+    let half = 2.093 * sd / (d.len() as f64).sqrt(); // t(0.975, 19 dof)
+    let relative = m / n.combined_mm.mean;
+    eprintln!(
+        "no haptics − haptic: {m:.3} mm [{:.3}, {:.3}] (95 %), {:.0} % of the error without",
+        m - half,
+        m + half,
+        100.0 * relative
+    );
+    assert!(
+        m - half > 0.0,
+        "the interval {:.3} ± {half:.3} mm includes 0",
+        m
+    );
+    // Measured at the registered path: 0.133 mm [0.094, 0.173], 38 % of the error without the
+    // fixture; 20 % is crossed by a fixture that does half as much.
+    assert!(
+        relative > 0.2,
+        "the fixture removes {:.0} % only",
+        100.0 * relative
+    );
 }
 
 #[test]
@@ -388,4 +416,21 @@ fn a_force_at_the_wrist_point_does_not_turn_the_wrist() {
     }
     eprintln!("wrist rotation under 6 N at P, steady: {steady:.2e} rad");
     assert!(steady < 1e-4, "{steady}");
+}
+
+/// The teleoperated law follows the path as the probe registered it, as the handheld law does:
+/// with the probe's picks 2 mm off (sd per axis) the true error grows, which it could not while
+/// the law was given the true path (0.195 mm either way before).
+#[test]
+fn the_teleoperated_law_follows_the_registered_path() {
+    let mut s = common::load("teleop_haptic.toml");
+    s.scenario.registration.probe_sd_mm = 0.0;
+    let exact = common::run(&s).combined_mm.mean;
+    s.scenario.registration.probe_sd_mm = 2.0;
+    let off = common::run(&s).combined_mm.mean;
+    // Measured 1.271 against 0.202 mm (6.3×); the law on the true path gives 1.0×.
+    assert!(
+        off > 2.0 * exact,
+        "combined error {off:.3} mm with 2 mm picks against {exact:.3} mm with exact ones"
+    );
 }

@@ -131,10 +131,11 @@ impl Control {
         })
     }
 
-    /// The teleoperation law of `model` for the slave's base at `slave_base`, with the master's
-    /// mass model `gravity`.
+    /// The teleoperation law of `model` following `path` (the path as registered) for the
+    /// slave's base at `slave_base` (as registered), with the master's mass model `gravity`.
     pub fn teleop(
         model: &Model,
+        path: PlannedPath,
         slave_base: Isometry3<f64>,
         gravity: GravityModel,
     ) -> Result<Control, UserError> {
@@ -147,7 +148,7 @@ impl Control {
             model.geometry,
             slave_base,
             tm.mapping,
-            model.path,
+            path,
             model.limits,
             tm.haptic,
         )

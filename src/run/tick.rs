@@ -289,7 +289,28 @@ impl RunState {
                         wrist_resolution_rad: tm.wrist_encoder_resolution_rad(),
                     }),
                 );
-                control = Control::teleop(model, plant.robot.base_pose(), gravity)?;
+                // What the system knows of the fixed slave: its base as the tracker
+                // registered it at rest against the bone's marker before the trial (the
+                // tracker unit's bias and the frames' noise; exact with no frames), and the
+                // path as the probe picked it; not their true poses.
+                let base_true = plant.robot.base_pose();
+                let frames = p.registration.base_frames as usize;
+                let base_known = if frames == 0 {
+                    base_true
+                } else {
+                    model
+                        .tracker(seeds.tracker)
+                        .map_err(|e| param_error(file, "tracker", &e))?
+                        .register_at_rest(&base_true, &bone_home, frames)
+                        .map(|rel| bone_home * rel)
+                        .ok_or_else(|| {
+                            UserError::input(format!(
+                                "{}: tracker.dropout_probability: with seed {seed} every frame of the slave base's registration (registration.base_frames) lost a marker",
+                                file.display()
+                            ))
+                        })?
+                };
+                control = Control::teleop(model, registered, base_known, gravity)?;
             }
         }
         // The tool-side marker: the grinder's frame (the `tool` link), its offset to the burr

@@ -461,6 +461,42 @@ impl Tracker {
         None
     }
 
+    /// The pose of marker `base` relative to marker `bone` (bone⁻¹ · base) as a registration
+    /// at rest reads it: the mean of `frames` frames in which neither marker is occluded (the
+    /// frames' noise averaged down, the unit's bias whole). None when every frame lost a marker.
+    pub fn register_at_rest(
+        &mut self,
+        base: &Isometry3<f64>,
+        bone: &Isometry3<f64>,
+        frames: usize,
+    ) -> Option<Isometry3<f64>> {
+        let mut seen: Vec<Isometry3<f64>> = Vec::with_capacity(frames);
+        for k in 0..frames {
+            let t_k = k as f64 / self.params.rate_hz;
+            let (b, o) = (self.measure(0, t_k, base), self.measure(1, t_k, bone));
+            if let (Some(b), Some(o)) = (b, o) {
+                seen.push(o.inverse() * b);
+            }
+        }
+        let first = *seen.first()?;
+        let n = seen.len() as f64;
+        let p = seen
+            .iter()
+            .map(|x| x.translation.vector)
+            .sum::<Vector3<f64>>()
+            / n;
+        // Rotations a few 1e-4 rad apart: the mean of their offsets from the first.
+        let w = seen
+            .iter()
+            .map(|x| (x.rotation * first.rotation.inverse()).scaled_axis())
+            .sum::<Vector3<f64>>()
+            / n;
+        Some(Isometry3::from_parts(
+            Translation3::from(p),
+            UnitQuaternion::from_scaled_axis(w) * first.rotation,
+        ))
+    }
+
     /// One marker's measurement at frame time `t_k`.
     fn measure(
         &mut self,

@@ -378,6 +378,11 @@ pub struct RegistrationSection {
     /// mm landmark TRE on a skull, Perwög et al. 2018); the probe's own tip calibration is of
     /// the pivot figure's order.
     pub probe_sd_mm: f64,
+    /// Tracker frames the registration of a teleoperated trial's fixed slave base averages
+    /// (its base marker against the bone's, at rest); 0 takes the base's pose as known
+    /// exactly. Default 20: the markers held still for a second at 20 Hz, a procedure's choice;
+    /// the tracker unit's bias, which no averaging removes, is the larger part of its error.
+    pub base_frames: u32,
 }
 
 impl Default for RegistrationSection {
@@ -385,6 +390,7 @@ impl Default for RegistrationSection {
         RegistrationSection {
             pivot_sd_mm: 0.15 / 3f64.sqrt(),
             probe_sd_mm: 0.15,
+            base_frames: 20,
         }
     }
 }
@@ -395,6 +401,7 @@ impl RegistrationSection {
         RegistrationSection {
             pivot_sd_mm: 0.0,
             probe_sd_mm: 0.0,
+            base_frames: 0,
         }
     }
 
@@ -403,6 +410,7 @@ impl RegistrationSection {
         let mut p = Problems::new();
         p.num(&PIVOT, self.pivot_sd_mm);
         p.num(&PROBE, self.probe_sd_mm);
+        p.int(&BASE_FRAMES, self.base_frames as i128);
         p
     }
 }
@@ -452,6 +460,7 @@ pub const KEYS: &[Key] = &[
     TOOL_STIFFNESS,
     PIVOT,
     PROBE,
+    BASE_FRAMES,
 ];
 
 const WORLDS: &[&str] = &["as_built", "ideal"];
@@ -570,6 +579,14 @@ const PIVOT: Key = Key::number(
     closed(0.0),
     closed(1.0),
     "Yaniv 2015: FRE 0.15 mm (3-D) for algebraic pivot calibration; 1 mm per axis is a failed calibration",
+);
+const BASE_FRAMES: Key = Key::integer(
+    "registration.base_frames",
+    "frames",
+    "20",
+    0,
+    10_000,
+    "a teleoperated slave base registered at rest over this many tracker frames (0: known exactly); 10 000 is over 8 minutes at 20 Hz",
 );
 const PROBE: Key = Key::number(
     "registration.probe_sd_mm",

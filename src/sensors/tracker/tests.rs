@@ -318,3 +318,59 @@ fn a_static_marker_is_measured_off_by_the_unit_s_bias_there() {
         );
     }
 }
+
+#[test]
+fn a_registration_at_rest_reads_the_relative_pose_with_the_bias_and_averaged_noise() {
+    let base = pose(0.05);
+    let bone = pose(-0.1);
+    let truth = bone.inverse() * base;
+    // Without noise, bias or dropouts: the relative pose itself.
+    let exact = TrackerParams {
+        noise_sd_m: 0.0,
+        dynamic_noise_sd_m: 0.0,
+        rotation_noise_sd_rad: 0.0,
+        dropout_probability: 0.0,
+        bias_rms_m: 0.0,
+        ..TrackerParams::default()
+    };
+    let r = Tracker::new(exact, 1)
+        .unwrap()
+        .register_at_rest(&base, &bone, 20)
+        .unwrap();
+    assert!((r.translation.vector - truth.translation.vector).norm() < 1e-12);
+    assert!(r.rotation.angle_to(&truth.rotation) < 1e-12);
+    // Noise alone: 20 frames average its sd down by √20 (two markers: √2 up), so over many
+    // registrations the error's sd per axis is σ·√(2/20) ≈ 8.2 µm at the default 26 µm.
+    let noisy = TrackerParams {
+        bias_rms_m: 0.0,
+        rotation_noise_sd_rad: 0.0,
+        dropout_probability: 0.0,
+        ..TrackerParams::default()
+    };
+    let sigma = noisy.noise_sd_m;
+    let e: Vec<f64> = (0..400)
+        .map(|seed| {
+            let r = Tracker::new(noisy.clone(), seed)
+                .unwrap()
+                .register_at_rest(&base, &bone, 20)
+                .unwrap();
+            // In the bone marker's frame, its x axis.
+            (r.translation.vector - truth.translation.vector)[0]
+        })
+        .collect();
+    let (_, sd) = mean_sd(&e);
+    let want = sigma * (2.0f64 / 20.0).sqrt();
+    // The sd of 400 draws is within 10 % of the truth with odds of about 1 in 20 000.
+    assert!((sd / want - 1.0).abs() < 0.15, "sd {sd} against {want}");
+    // Every frame occluded: no registration. Half the frames in bursts of one is a marker
+    // that enters occlusion at every clear frame, the first included.
+    let blind = TrackerParams {
+        dropout_probability: 0.5,
+        dropout_burst_mean: 1.0,
+        ..TrackerParams::default()
+    };
+    let r = Tracker::new(blind, 1)
+        .unwrap()
+        .register_at_rest(&base, &bone, 1);
+    assert!(r.is_none(), "{r:?}");
+}
