@@ -276,27 +276,33 @@ fn locked_in_the_safety_scenario(imu: bool) -> LoadedScenario {
 
 #[test]
 fn the_guard_with_the_handles_imu_keeps_a_hand_driven_burr_above_the_boundary() {
-    // Seed 4 of the safety scenario: the hand's drift and tremor take the held burr through
-    // the boundary; a guard that sees the hand only at the tracker's 20 Hz lets it through (its
-    // view is up to a millimetre late), one that also fuses the IMU lifts it in time. (Of seeds
-    // 1–40, on the ISO 2768-f unit with its drive train, the tracker-only guard let 8 through,
-    // 0.008–0.51 mm deep, seed 4 the deepest; with the IMU, none.)
-    let (_, tracker_only) = trace(&locked_in_the_safety_scenario(false), 4);
+    // Seeds 1–40 of the safety scenario, the robot held: the hand's drift and tremor take the
+    // burr through the boundary in some; a guard that sees the hand only at the tracker's 20 Hz
+    // lets some through (its view is up to a millimetre late), one that also fuses the IMU
+    // lifts every one in time. Both guard the boundary as registered (the probe's picks place
+    // it), not the true one. Measured on the ISO 2768-f unit with its drive train: the
+    // tracker-only guard let 6 runs through, 0.16–0.36 mm deep (8, 0.008–0.51 mm, when it was
+    // given the true boundary); with the IMU none, the burr's lowest point at least 0.27 mm
+    // above the boundary.
+    let (mut through, mut acted) = (0, false);
+    for seed in 1..=40 {
+        let (_, tracker_only) = trace(&locked_in_the_safety_scenario(false), seed);
+        through += usize::from(tracker_only.safety_crossings > 0);
+        let (t, with_imu) = trace(&locked_in_the_safety_scenario(true), seed);
+        assert_eq!(with_imu.safety_crossings, 0, "seed {seed}");
+        assert!(
+            with_imu.max_penetration_mm < 0.0,
+            "seed {seed}: {}",
+            with_imu.max_penetration_mm
+        );
+        acted |= t.iter().any(|x| x.2 == Some(GuardState::Retracting));
+    }
+    // Half the measured 6: a tracker-only guard that became as good as the fused one crosses it.
     assert!(
-        tracker_only.safety_crossings > 0,
-        "the tracker-only guard is outrun here"
+        through >= 3,
+        "the tracker-only guard let {through} of 40 through"
     );
-    let (t, with_imu) = trace(&locked_in_the_safety_scenario(true), 4);
-    assert_eq!(with_imu.safety_crossings, 0);
-    assert!(
-        with_imu.max_penetration_mm < 0.0,
-        "{}",
-        with_imu.max_penetration_mm
-    );
-    assert!(
-        t.iter().any(|x| x.2 == Some(GuardState::Retracting)),
-        "the guard acted"
-    );
+    assert!(acted, "the guard with the IMU acted");
 }
 
 /// Seeds 2, 7, 91 and 209 of `sweeps/safety_imu.toml`'s guarded `locked` cell: the IMU's bias

@@ -113,7 +113,7 @@ impl Control {
                 margin_m: gs.margin_mm * 1e-3,
                 tracking_loss_s: gs.tracking_loss_s,
                 burr_radius_m: model.burr_radius_m,
-                boundary_point: nalgebra::Point3::new(0.0, 0.0, model.bone.boundary_z()),
+                boundary_point: registered_boundary(model, &path),
                 boundary_normal: Vector3::z(),
                 lookahead_s: gs.lookahead_s,
                 following_error_m: gs.following_error_mm * 1e-3,
@@ -210,4 +210,17 @@ impl Control {
             }
         }
     }
+}
+
+/// A point of the safety boundary's plane as the system knows it (bone-marker frame; its normal
+/// is the block face's, the marker's z). The plan puts the plane `bone.boundary_z()` below the
+/// face and the path a known depth under the face; the system knows where the face is only
+/// through the probe's picks of the path. So the plane lies as far below the registered path's
+/// midpoint as the plan puts it below the planned path's: a pick's depth error moves the
+/// boundary the guard keeps with the path the fixture follows, as on the device.
+fn registered_boundary(model: &Model, registered: &PlannedPath) -> nalgebra::Point3<f64> {
+    let mid = |p: &PlannedPath| nalgebra::center(&p.q1, &p.q2);
+    let below_path = mid(&model.path).z - model.bone.boundary_z();
+    let m = mid(registered);
+    nalgebra::Point3::new(m.x, m.y, m.z - below_path)
 }
