@@ -8,6 +8,8 @@
 //! Needs the Python venv that `.ci/python-venv.sh` makes at `target/ci-venv`; skips with a note
 //! when it is missing (no package index reachable, or the script not run).
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -114,9 +116,9 @@ fn compare_recordings_plots_every_cell_of_a_sweep() {
     let root = root();
     let python = root.join("target/ci-venv/bin/python");
     if !python.exists() {
-        println!(
-            "note: {} is missing (bash .ci/python-venv.sh makes it); skipped",
-            python.display()
+        common::missing_tool(
+            &python.display().to_string(),
+            "bash .ci/python-venv.sh makes it: rerun-sdk 0.36.3 from PyPI",
         );
         return;
     }

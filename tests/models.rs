@@ -2,6 +2,8 @@
 //! installed) ROS's `check_urdf`, consistent with the controller crate's kinematics, and precise
 //! errors for broken files.
 
+mod common;
+
 use controller::handheld::{self as hk, HandheldGeometry};
 use controller::master::{self as mk, MasterGeometry, JOINT_RANGES};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -513,9 +515,7 @@ fn check_urdf_accepts_both_files() {
     for path in [handheld_file(), master_file()] {
         match Command::new("check_urdf").arg(&path).output() {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                eprintln!(
-                    "note: check_urdf is not installed (apt-get install liburdfdom-tools); skipped"
-                );
+                common::missing_tool("check_urdf", "apt-get install liburdfdom-tools");
                 return;
             }
             Err(e) => panic!("check_urdf: {e}"),

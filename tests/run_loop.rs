@@ -163,7 +163,10 @@ fn a_long_run_shows_progress_only_on_a_terminal() {
     // On a terminal (util-linux's `script` runs it on a pseudo-terminal), the bar appears once
     // the run has taken 2 s.
     if Command::new("script").arg("--version").output().is_err() {
-        eprintln!("note: `script` is not installed; the terminal half of this test is skipped");
+        common::missing_tool(
+            "`script` (a pseudo-terminal for the progress bar's half of this test)",
+            "apt-get install util-linux",
+        );
         return;
     }
     let cmd = format!("'{}' {}", env!("CARGO_BIN_EXE_surgbench"), args.join(" "));

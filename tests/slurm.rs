@@ -170,9 +170,9 @@ fn a_sweep_as_a_slurm_job_array_merges_to_the_unsharded_result() {
         .filter(|t| !installed(t))
         .collect();
     if !missing.is_empty() {
-        eprintln!(
-            "note: Slurm is not installed ({} not found; apt-get install slurm-wlm munge); skipped",
-            missing.join(", ")
+        common::missing_tool(
+            &format!("Slurm ({})", missing.join(", ")),
+            "apt-get install slurm-wlm munge",
         );
         return;
     }

@@ -79,3 +79,19 @@ pub fn servo_step(
     w.set_drive_velocities(&v, 1e-3);
     w.step();
 }
+
+/// Whether every real tool the tests use is required (`SURGBENCH_REQUIRE_TOOLS=1`, which
+/// `.ci/run` sets): then a missing tool fails its test instead of skipping it.
+pub fn tools_required() -> bool {
+    std::env::var_os("SURGBENCH_REQUIRE_TOOLS").is_some_and(|v| v == "1")
+}
+
+/// A test's real tool `tool` is missing (`how` says how to get it): a note and a skip, or a
+/// failure where [`tools_required`].
+pub fn missing_tool(tool: &str, how: &str) {
+    assert!(
+        !tools_required(),
+        "{tool} is missing, and SURGBENCH_REQUIRE_TOOLS=1 (set by .ci/run) requires it: {how}"
+    );
+    eprintln!("note: {tool} is missing ({how}); skipped");
+}
