@@ -383,6 +383,28 @@ fn metric(m: &serde_json::Value, block: &str, key: &str) -> Option<f64> {
     m.get(block)?.get(key)?.as_f64()
 }
 
+/// The 5–95 % interval of `f` over `runs`.
+fn over_runs(runs: &[Run], f: impl Fn(&Run) -> f64) -> Interval {
+    stats::interval(&runs.iter().map(f).collect::<Vec<_>>())
+}
+
+/// `f` of each run, grouped by its sample (`n` samples; a sample without runs is empty).
+fn by_sample(runs: &[Run], n: usize, f: impl Fn(&Run) -> f64) -> Vec<Vec<f64>> {
+    let mut g = vec![Vec::new(); n];
+    for r in runs {
+        g[r.sample].push(f(r));
+    }
+    g
+}
+
+/// The mean of each non-empty group.
+fn means(g: &[Vec<f64>]) -> Vec<f64> {
+    g.iter()
+        .filter(|v| !v.is_empty())
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+        .collect()
+}
+
 /// The prediction from a finished prediction's runs.
 fn summarise(
     runs_file: &Path,
@@ -453,22 +475,13 @@ fn summarise(
         .collect();
     rejected.dedup();
     let every = EverySample {
-        combined_mm: stats::interval(&runs.iter().map(|r| r.truth[2]).collect::<Vec<_>>()),
-        combined_as_tracked_mm: stats::interval(
-            &runs.iter().map(|r| r.tracked[2]).collect::<Vec<_>>(),
-        ),
-        experiment_mean_combined_as_tracked_mm: {
-            let mut g = vec![Vec::new(); n_samples];
-            for r in &runs {
-                g[r.sample].push(r.tracked[2]);
-            }
-            stats::interval(
-                &g.iter()
-                    .filter(|v| !v.is_empty())
-                    .map(|v| v.iter().sum::<f64>() / v.len() as f64)
-                    .collect::<Vec<_>>(),
-            )
-        },
+        combined_mm: over_runs(&runs, |r| r.truth[2]),
+        combined_as_tracked_mm: over_runs(&runs, |r| r.tracked[2]),
+        experiment_mean_combined_as_tracked_mm: stats::interval(&means(&by_sample(
+            &runs,
+            n_samples,
+            |r| r.tracked[2],
+        ))),
     };
     // Each sample's refit (its first run's line: every line of a cell carries the same).
     let mut fit_of = vec![None; n_samples];
@@ -491,24 +504,9 @@ fn summarise(
     if kept > 0 {
         runs.retain(|r| !rejected.contains(&r.sample));
     }
-    let by_sample = |f: &dyn Fn(&Run) -> f64| -> Vec<Vec<f64>> {
-        let mut g = vec![Vec::new(); n_samples];
-        for r in &runs {
-            g[r.sample].push(f(r));
-        }
-        g
-    };
-    let all = |f: &dyn Fn(&Run) -> f64| -> Interval {
-        stats::interval(&runs.iter().map(f).collect::<Vec<_>>())
-    };
-    let means = |g: &[Vec<f64>]| -> Vec<f64> {
-        g.iter()
-            .filter(|v| !v.is_empty())
-            .map(|v| v.iter().sum::<f64>() / v.len() as f64)
-            .collect()
-    };
-    let truth_groups = by_sample(&|r| r.truth[2]);
-    let tracked_groups = by_sample(&|r| r.tracked[2]);
+    let all = |f: &dyn Fn(&Run) -> f64| -> Interval { over_runs(&runs, f) };
+    let truth_groups = by_sample(&runs, n_samples, |r| r.truth[2]);
+    let tracked_groups = by_sample(&runs, n_samples, |r| r.tracked[2]);
     let truth_means = means(&truth_groups);
     let tracked_means = means(&tracked_groups);
     // Each sample's prior values (its first run's).
@@ -575,7 +573,7 @@ fn summarise(
             } else {
                 n_samples - rejected.len()
             },
-            rejected_samples: rejected.clone(),
+            rejected_samples: rejected,
             paper_se_mm: {
                 use crate::calibrate::*;
                 let n = (PAPER_REPETITIONS as f64).sqrt();
@@ -584,7 +582,7 @@ fn summarise(
                     PAPER_UNASSISTED_HORIZONTAL_SD_MM / n,
                 ]
             },
-            every_sample: every.clone(),
+            every_sample: every,
         }
     });
     Ok(Prediction {
