@@ -184,25 +184,28 @@ fn the_lamina_scenario_loads_through_the_volume_the_meshes_and_the_slices() {
             (vol.centre(0, 0, 0)[a] + 0.5 * (vol.dims[a] - 1) as f64 * vol.spacing_m()[a]) * 1e3
         })
         .collect();
-    let shifted = shipped
-        .replace(
-            "q1_mm = [-10.0, 6.0, 7.75]",
+    // The shipped path's ends, moved with the stack.
+    let mut shifted = shipped.clone();
+    for key in ["q1_mm", "q2_mm"] {
+        let line = shipped
+            .lines()
+            .find(|l| l.starts_with(&format!("{key} = [")))
+            .expect("the path's ends");
+        let q: Vec<f64> = line[line.find('[').unwrap() + 1..line.find(']').unwrap()]
+            .split(',')
+            .map(|x| x.trim().parse().unwrap())
+            .collect();
+        shifted = shifted.replace(
+            line,
             &format!(
-                "q1_mm = [{}, {}, {}]",
-                -10.0 - centre[0],
-                6.0 - centre[1],
-                7.75 - centre[2]
+                "{key} = [{}, {}, {}]",
+                q[0] - centre[0],
+                q[1] - centre[1],
+                q[2] - centre[2]
             ),
-        )
-        .replace(
-            "q2_mm = [10.0, 6.0, 7.75]",
-            &format!(
-                "q2_mm = [{}, {}, {}]",
-                10.0 - centre[0],
-                6.0 - centre[1],
-                7.75 - centre[2]
-            ),
-        )
+        );
+    }
+    let shifted = shifted
         .replace(
             &volume,
             &format!(

@@ -48,9 +48,12 @@ const BOUNDS: [Bound; 8] = [
         mean_mm: 0.04,
         crossings: 2,
     },
-    // The L4 lamina (issue 33), measured 2026-12-24: assisted up to 0.045 mm a seed, 0.013 mm
-    // in the mean, one crossing; unassisted (the operator's loop, as paper_unassisted) 0.40 mm,
-    // 0.069 mm, one; with respiration 0.116 mm, 0.035 mm, two. Bounds: about twice.
+    // The L4 lamina (issue 33), measured 2026-12-24 on the 20 mm pass: assisted up to 0.045 mm
+    // a seed, 0.013 mm in the mean, one crossing; unassisted (the operator's loop, as
+    // paper_unassisted) 0.40 mm, 0.069 mm, one; with respiration 0.116 mm, 0.035 mm, two.
+    // Bounds: about twice. On the 16 mm pass (2026-12-25): assisted 0.045, 0.014 mm, none;
+    // unassisted 0.16, 0.030 mm, one; with respiration 0.166, 0.046 mm, one (1.4 times under
+    // its bound).
     Bound {
         name: "lamina_L4_assisted",
         per_seed_mm: 0.09,
