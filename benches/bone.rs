@@ -95,7 +95,8 @@ fn cut(c: &mut Criterion) {
 
 /// The signed distance of a burr centre from the L4 phantom's dura and nerve roots (1 152
 /// triangles, parry `TriMesh` with oriented triangles), at points along the lamina scenarios'
-/// path (x from −10 to 10 mm, y 6 mm, z 7.75 mm, a 0.5 mm wobble).
+/// line (x from −10 to 10 mm: their 16 mm pass and 2 mm past each of its ends, as measured in
+/// BENCHMARKS.md; y 6 mm, z 7.75 mm, a 0.5 mm wobble).
 fn distance(c: &mut Criterion) {
     use surgbench::anatomy::phantom::{Morphometry, Phantom};
     let p = Phantom::new(&Morphometry::lumbar(4).unwrap());

@@ -147,14 +147,27 @@ fn a_volume_and_the_meshes_of_the_phantom_give_the_same_bone_within_one_percent(
     );
 }
 
+/// `text` with the line that sets the top-level or section key `key` set to `value` instead
+/// (the line must be there).
+fn with_key(text: &str, key: &str, value: &str) -> String {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(&format!("{key} = ")))
+        .unwrap_or_else(|| panic!("no `{key} = ` line"));
+    text.replace(line, &format!("{key} = {value}"))
+}
+
 /// `scenarios/lamina_L4_assisted.toml` with absolute model paths, `duration_s` and `repeats`
 /// as given.
 fn lamina_assisted(duration_s: &str, repeats: &str) -> String {
-    std::fs::read_to_string(repo().join("scenarios/lamina_L4_assisted.toml"))
+    let text = std::fs::read_to_string(repo().join("scenarios/lamina_L4_assisted.toml"))
         .unwrap()
-        .replace("../models/", &format!("{}/models/", repo().display()))
-        .replace("duration_s = 10.0", &format!("duration_s = {duration_s}"))
-        .replace("repeats = 5", &format!("repeats = {repeats}"))
+        .replace("../models/", &format!("{}/models/", repo().display()));
+    with_key(
+        &with_key(&text, "duration_s", duration_s),
+        "repeats",
+        repeats,
+    )
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -185,25 +198,22 @@ fn the_lamina_scenario_loads_through_the_volume_the_meshes_and_the_slices() {
         })
         .collect();
     // The shipped path's ends, moved with the stack.
+    let path: toml::Table = toml::from_str(&shipped).unwrap();
     let mut shifted = shipped.clone();
     for key in ["q1_mm", "q2_mm"] {
-        let line = shipped
-            .lines()
-            .find(|l| l.starts_with(&format!("{key} = [")))
-            .expect("the path's ends");
-        let q: Vec<f64> = line[line.find('[').unwrap() + 1..line.find(']').unwrap()]
-            .split(',')
-            .map(|x| x.trim().parse().unwrap())
+        let q: Vec<f64> = path["path"][key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_float().unwrap())
             .collect();
-        shifted = shifted.replace(
-            line,
-            &format!(
-                "{key} = [{}, {}, {}]",
-                q[0] - centre[0],
-                q[1] - centre[1],
-                q[2] - centre[2]
-            ),
+        let moved = format!(
+            "[{}, {}, {}]",
+            q[0] - centre[0],
+            q[1] - centre[1],
+            q[2] - centre[2]
         );
+        shifted = with_key(&shifted, key, &moved);
     }
     let shifted = shifted
         .replace(
