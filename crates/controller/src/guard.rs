@@ -91,6 +91,16 @@ pub struct Guarded {
     /// Whether the burr is too deep to cut (with hysteresis: half the margin in, three
     /// quarters out for `restart_dwell_s`; the lift brings it to the whole margin).
     too_deep: bool,
+    /// The command held while the burr is too deep (the law's is set aside until it is
+    /// clear). Following the law's command into a burr resting on the bone moved the handle
+    /// instead: on the L4 lamina (`sweeps/safety_lamina.toml`, guarded `virtual_fixture` seed
+    /// 376) the fixture's compensation shook the base by ±0.8 mm at 10 Hz, which the tracker's
+    /// 20 Hz view could not follow (its clearance 1–3 mm off, so the views disagreed and the
+    /// spindle stayed stopped), and each lift against a hand still pushing with its learned feed
+    /// force lowered the hand by the lift: the sliders spent their 12.5 mm of stroke in 4 s
+    /// and the hand then pushed the burr through the hole it had ground (2.9 mm into the
+    /// dura).
+    deep_hold: Option<Vector3<f64>>,
     /// Since when a burr too deep has been clear (three quarters of the margin).
     clear_since: Option<f64>,
     /// The IMU view's resets so far ([`Estimator::imu_resets`]).
@@ -129,6 +139,7 @@ impl Guarded {
             following_since: None,
             drive_fault: false,
             too_deep: false,
+            deep_hold: None,
             clear_since: None,
             imu_resets: 0,
             imu_suspect: false,
@@ -299,7 +310,7 @@ impl Controller for Guarded {
             .last_complete_t
             .map_or(f64::INFINITY, |t0| inputs.t - t0);
         let mut state;
-        let law_offset = out.velocity_offset.take();
+        let mut law_offset = out.velocity_offset.take();
         if self.drive_check(inputs.t, dt, &inputs.encoders) {
             let held = *self.held.get_or_insert(previous);
             out.q_cmd = held;
@@ -365,6 +376,18 @@ impl Controller for Guarded {
                     self.too_deep = false;
                     self.clear_since = None;
                 }
+            }
+            // A burr too deep does not spin and rests on the bone: the drives then push between
+            // a burr the bone holds and a compliant hand, so the law's command moves the handle
+            // instead of the burr. The guard holds the command it had when the burr went too
+            // deep (lifted from there, below), so that neither the law's compensation of the
+            // base's motion nor its drift of the handle feeds back through the bone
+            // ([`Guarded::deep_hold`]).
+            if self.too_deep {
+                out.q_cmd = *self.deep_hold.get_or_insert(previous);
+                law_offset = None;
+            } else {
+                self.deep_hold = None;
             }
             // The command's burr, lifted in the view with the lowest clearance by what the
             // guard can vouch for; a lift beyond the stroke holds the last command (no deeper).
@@ -606,6 +629,61 @@ mod tests {
         assert!(
             late >= early + 99 && late <= early + 101,
             "restarted at tick {late} with a 0.1 s dwell, {early} without"
+        );
+    }
+
+    #[test]
+    fn a_burr_too_deep_holds_its_command_while_the_hand_moves() {
+        let g = HandheldGeometry::paper_optimum();
+        let c = guarded(&g);
+        // The path 0.1 mm above the boundary, as above, and the hand moving sideways at
+        // 10 mm/s: the fixture alone would follow it with the sliders.
+        let path = PlannedPath {
+            q1: Point3::new(-0.01, 0.0, -0.0024),
+            q2: Point3::new(0.01, 0.0, -0.0024),
+        };
+        let mut guard = guarded_on(&g, path, c.params.clone());
+        let mut law = VirtualFixture::new(&g, path, CommandLimits::default(), false);
+        let start = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
+        let mut enc = home_q(&g);
+        let mut deep = Vec::new();
+        for k in 0..300 {
+            let t = k as f64 * 1e-3;
+            let base = Translation3::new(0.0, 0.01 * t, 0.0) * start;
+            let inputs = Inputs {
+                t,
+                tracker: (k % 50 == 0).then_some(TrackerMeasurement {
+                    t_measured: t,
+                    base: Some(base),
+                    bone: Some(Isometry3::identity()),
+                }),
+                encoders: enc,
+                imu: None,
+            };
+            let out = guard.update(&inputs);
+            let alone = law.update(&inputs);
+            if out.guard == Some(GuardState::TooDeep) {
+                deep.push((out.q_cmd, alone.q_cmd));
+            }
+            enc = out.q_cmd;
+        }
+        // Too deep from the first frame until the lift has been clear for the dwell (0.1 s);
+        // once lifted (the 0.4 mm at the drives' 23.7 mm/s: 17 ms), the command stands still
+        // while the law's moves on with the hand.
+        assert!(deep.len() > 100, "too deep for {} ticks", deep.len());
+        let settled = &deep[30..];
+        let spread = |f: &dyn Fn(&(Vector3<f64>, Vector3<f64>)) -> Vector3<f64>| {
+            settled
+                .iter()
+                .map(|d| (f(d) - f(&settled[0])).amax())
+                .fold(0.0, f64::max)
+        };
+        let held = spread(&|d| d.0);
+        let law_moved = spread(&|d| d.1);
+        assert!(held < 1e-9, "the held command moved {held} m");
+        assert!(
+            law_moved > 2e-4,
+            "the law's command moved only {law_moved} m"
         );
     }
 
