@@ -13,7 +13,8 @@
 //!   been three quarters of the margin clear for `restart_dwell_s` (the lift takes it to the
 //!   whole margin): a spindle restarted against a hand still pushing plunges the burr at tens
 //!   of mm/s, faster than the drives lift it, so the restart waits for the tracker to confirm
-//!   what the IMU's view says.
+//!   what the IMU's view says. Meanwhile it holds the command it had when the burr went too
+//!   deep (lifted from there): the law's command would move the handle, not the burr.
 //! * **Tracking lost**: when no complete tracker sample (base and bone markers) was taken for
 //!   longer than `tracking_loss_s`, the spindle stops (no cutting) and the robot holds its last
 //!   command, until tracking returns.
