@@ -596,16 +596,21 @@ mod tests {
         );
     }
 
+    /// A path drawn 0.1 mm above the boundary: the burr's lowest point 3.9 mm deep, the
+    /// boundary at 4 mm.
+    fn shallow_path() -> PlannedPath {
+        PlannedPath {
+            q1: Point3::new(-0.01, 0.0, -0.0024),
+            q2: Point3::new(0.01, 0.0, -0.0024),
+        }
+    }
+
     #[test]
     fn a_burr_below_half_the_margin_stops_the_spindle_until_it_is_lifted() {
         let g = HandheldGeometry::paper_optimum();
         let c = guarded(&g);
-        // A path drawn 0.1 mm above the boundary (lowest point 3.9 mm deep, boundary at 4):
-        // the burr starts on it, a quarter of the margin deep.
-        let path = PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.0024),
-            q2: Point3::new(0.01, 0.0, -0.0024),
-        };
+        // The burr starts on a path a quarter of the margin deep ([`shallow_path`]).
+        let path = shallow_path();
         let mut c = guarded_on(&g, path, c.params.clone());
         let base = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
         let out = run(&mut c, base, f64::INFINITY, 600);
@@ -637,12 +642,9 @@ mod tests {
     fn a_burr_too_deep_holds_its_command_while_the_hand_moves() {
         let g = HandheldGeometry::paper_optimum();
         let c = guarded(&g);
-        // The path 0.1 mm above the boundary, as above, and the hand moving sideways at
-        // 10 mm/s: the fixture alone would follow it with the sliders.
-        let path = PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.0024),
-            q2: Point3::new(0.01, 0.0, -0.0024),
-        };
+        // The burr starts on a path a quarter of the margin deep ([`shallow_path`]), and the
+        // hand moves sideways at 10 mm/s: the fixture alone would follow it with the sliders.
+        let path = shallow_path();
         let mut guard = guarded_on(&g, path, c.params.clone());
         let mut law = VirtualFixture::new(&g, path, CommandLimits::default(), false);
         let start = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
@@ -672,15 +674,12 @@ mod tests {
         // once lifted (the 0.4 mm at the drives' 23.7 mm/s: 17 ms), the command stands still
         // while the law's moves on with the hand.
         assert!(deep.len() > 100, "too deep for {} ticks", deep.len());
-        let settled = &deep[30..];
-        let spread = |f: &dyn Fn(&(Vector3<f64>, Vector3<f64>)) -> Vector3<f64>| {
-            settled
-                .iter()
-                .map(|d| (f(d) - f(&settled[0])).amax())
-                .fold(0.0, f64::max)
+        let spread = |v: &mut dyn Iterator<Item = Vector3<f64>>| {
+            let first = v.next().unwrap();
+            v.map(|q| (q - first).amax()).fold(0.0, f64::max)
         };
-        let held = spread(&|d| d.0);
-        let law_moved = spread(&|d| d.1);
+        let held = spread(&mut deep[30..].iter().map(|d| d.0));
+        let law_moved = spread(&mut deep[30..].iter().map(|d| d.1));
         assert!(held < 1e-9, "the held command moved {held} m");
         assert!(
             law_moved > 2e-4,
