@@ -198,10 +198,10 @@ fn the_lamina_scenario_loads_through_the_volume_the_meshes_and_the_slices() {
         })
         .collect();
     // The shipped path's ends, moved with the stack.
-    let path: toml::Table = toml::from_str(&shipped).unwrap();
+    let table: toml::Table = toml::from_str(&shipped).unwrap();
     let mut shifted = shipped.clone();
     for key in ["q1_mm", "q2_mm"] {
-        let q: Vec<f64> = path["path"][key]
+        let q: Vec<f64> = table["path"][key]
             .as_array()
             .unwrap()
             .iter()

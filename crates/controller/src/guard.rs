@@ -97,10 +97,10 @@ pub struct Guarded {
     /// instead: on the L4 lamina (`sweeps/safety_lamina.toml`, guarded `virtual_fixture` seed
     /// 376) the fixture's compensation shook the base by ±0.8 mm at 10 Hz, which the tracker's
     /// 20 Hz view could not follow (its clearance 1–3 mm off, so the views disagreed and the
-    /// spindle stayed stopped), and each lift against a hand still pushing with its learned feed
-    /// force lowered the hand by the lift: the sliders spent their 12.5 mm of stroke in 4 s
-    /// and the hand then pushed the burr through the hole it had ground (2.9 mm into the
-    /// dura).
+    /// spindle stayed stopped), and each lift lowered the hand instead of raising the burr (the
+    /// drives pulled the handle down through the burr the bone held, 4–5 mm below the hand's
+    /// target, its learned load 0.02 N): the sliders spent their 12.5 mm of stroke in 4 s and
+    /// the hand then pushed the burr through the hole it had ground (2.9 mm into the dura).
     deep_hold: Option<Vector3<f64>>,
     /// Since when a burr too deep has been clear (three quarters of the margin).
     clear_since: Option<f64>,
@@ -458,30 +458,31 @@ mod tests {
         crate::estimator::tests::params()
     }
 
+    /// The tests' guard settings: a 0.5 mm margin over a plane boundary 4 mm deep.
+    fn params() -> GuardParams {
+        GuardParams {
+            margin_m: 5e-4,
+            tracking_loss_s: 0.1,
+            burr_radius_m: 1.5e-3,
+            boundary: Boundary::Plane {
+                point: Point3::new(0.0, 0.0, -0.004),
+                normal: Vector3::z(),
+            },
+            lookahead_s: 0.0,
+            following_error_m: 1e-3,
+            following_time_s: 0.02,
+            max_slider_speed_m_s: 0.0237,
+            restart_dwell_s: 0.1,
+            disagreement_sigmas: 2.0,
+        }
+    }
+
     fn guarded(g: &HandheldGeometry) -> Guarded {
         let path = PlannedPath {
             q1: Point3::new(-0.01, 0.0, -0.001),
             q2: Point3::new(0.01, 0.0, -0.001),
         };
-        guarded_on(
-            g,
-            path,
-            GuardParams {
-                margin_m: 5e-4,
-                tracking_loss_s: 0.1,
-                burr_radius_m: 1.5e-3,
-                boundary: Boundary::Plane {
-                    point: Point3::new(0.0, 0.0, -0.004),
-                    normal: Vector3::z(),
-                },
-                lookahead_s: 0.0,
-                following_error_m: 1e-3,
-                following_time_s: 0.02,
-                max_slider_speed_m_s: 0.0237,
-                restart_dwell_s: 0.1,
-                disagreement_sigmas: 2.0,
-            },
-        )
+        guarded_on(g, path, params())
     }
 
     /// A guard with `params` around the fixture on `path`.
@@ -583,7 +584,7 @@ mod tests {
             q1: Point3::new(-0.01, 0.0, -0.0022),
             q2: Point3::new(0.01, 0.0, -0.0022),
         };
-        let mut c = guarded_on(&g, path, c.params.clone());
+        let mut c = guarded_on(&g, path, params());
         let base = base_at(&g, Vector3::new(0.0, 0.0, -0.002));
         let out = run(&mut c, base, f64::INFINITY, 600);
         let last = out.last().unwrap();
@@ -608,10 +609,9 @@ mod tests {
     #[test]
     fn a_burr_below_half_the_margin_stops_the_spindle_until_it_is_lifted() {
         let g = HandheldGeometry::paper_optimum();
-        let c = guarded(&g);
         // The burr starts on a path a quarter of the margin deep ([`shallow_path`]).
         let path = shallow_path();
-        let mut c = guarded_on(&g, path, c.params.clone());
+        let mut c = guarded_on(&g, path, params());
         let base = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
         let out = run(&mut c, base, f64::INFINITY, 600);
         let first = out
@@ -627,9 +627,14 @@ mod tests {
         // a dwell restarts it that much earlier.
         let restart =
             |out: &[Outputs]| first + out[first..].iter().position(|o| o.spindle_on).unwrap();
-        let mut params = c.params.clone();
-        params.restart_dwell_s = 0.0;
-        let mut eager = guarded_on(&g, path, params);
+        let mut eager = guarded_on(
+            &g,
+            path,
+            GuardParams {
+                restart_dwell_s: 0.0,
+                ..params()
+            },
+        );
         let eager = run(&mut eager, base, f64::INFINITY, 600);
         let (late, early) = (restart(&out), restart(&eager));
         assert!(
@@ -641,11 +646,10 @@ mod tests {
     #[test]
     fn a_burr_too_deep_holds_its_command_while_the_hand_moves() {
         let g = HandheldGeometry::paper_optimum();
-        let c = guarded(&g);
         // The burr starts on a path a quarter of the margin deep ([`shallow_path`]), and the
         // hand moves sideways at 10 mm/s: the fixture alone would follow it with the sliders.
         let path = shallow_path();
-        let mut guard = guarded_on(&g, path, c.params.clone());
+        let mut guard = guarded_on(&g, path, params());
         let mut law = VirtualFixture::new(&g, path, CommandLimits::default(), false);
         let start = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
         let mut enc = home_q(&g);
