@@ -338,10 +338,10 @@ fn bone_problems(b: &BoneSection, lo: [f64; 3], hi: [f64; 3], mesh: &Path, out: 
 /// The planned path Q₁Q₂ of a scenario (bone frame, m).
 pub fn planned_path(s: &LoadedScenario) -> controller::fixture::PlannedPath {
     let p = &s.scenario.path;
-    controller::fixture::PlannedPath {
-        q1: nalgebra::Point3::from(nalgebra::Vector3::from(p.q1_mm) * 1e-3),
-        q2: nalgebra::Point3::from(nalgebra::Vector3::from(p.q2_mm) * 1e-3),
-    }
+    controller::fixture::PlannedPath::segment(
+        nalgebra::Point3::from(nalgebra::Vector3::from(p.q1_mm) * 1e-3),
+        nalgebra::Point3::from(nalgebra::Vector3::from(p.q2_mm) * 1e-3),
+    )
 }
 
 /// The task frame S in the bone frame: origin Q₁, X_s along Q₁→Q₂, Z_s the bone's +z made

@@ -228,26 +228,26 @@ impl Control {
     }
 
     fn handheld(plan: &Plan, h: &HandheldPlan) -> Control {
-        let (g, limits, path, tool) = (&plan.geometry, plan.limits, plan.path, h.tool);
+        let (g, limits, path, tool) = (&plan.geometry, plan.limits, &plan.path, h.tool);
         let est = h.estimator;
         let horizon = est.max_horizon_s;
         let cutoff = h.tremor_cutoff_hz;
         let law: Box<dyn Controller + Send> = match plan.kind {
             ControllerKind::Locked => Box::new(Locked::new(g)),
             ControllerKind::VirtualFixture => {
-                Box::new(VirtualFixture::new(g, path, limits, false).with_tool(tool))
+                Box::new(VirtualFixture::new(g, path.clone(), limits, false).with_tool(tool))
             }
             ControllerKind::VirtualFixtureFeedForward => {
-                Box::new(VirtualFixture::new(g, path, limits, true).with_tool(tool))
+                Box::new(VirtualFixture::new(g, path.clone(), limits, true).with_tool(tool))
             }
             ControllerKind::PredictiveFixture => Box::new(
-                VirtualFixture::new(g, path, limits, false)
+                VirtualFixture::new(g, path.clone(), limits, false)
                     .with_tool(tool)
                     .with_estimator(Estimator::predictive(est), horizon)
                     .with_tremor_cutoff(cutoff),
             ),
             ControllerKind::ImuFusion => Box::new(
-                VirtualFixture::new(g, path, limits, false)
+                VirtualFixture::new(g, path.clone(), limits, false)
                     .with_tool(tool)
                     .with_estimator(Estimator::imu_fusion(est), horizon)
                     .with_tremor_cutoff(cutoff),
@@ -278,7 +278,7 @@ impl Control {
             plan.geometry,
             t.slave_base,
             t.mapping,
-            plan.path,
+            plan.path.clone(),
             plan.limits,
             t.haptic,
         )

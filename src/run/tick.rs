@@ -235,10 +235,8 @@ impl RunState {
         // The trial's registration: the path as the probe picked it (what the controller
         // follows and the paper's metric measures against) and the pivot calibration's tool.
         let reg = crate::sources::Registration::draw(&p.registration, seeds.registration);
-        let registered = PlannedPath {
-            q1: model.path.q1 + reg.q1,
-            q2: model.path.q2 + reg.q2,
-        };
+        let registered = registered_path(&model.path, &reg.q1, &reg.q2);
+        let registered_len = registered.length();
         let train = model.drive_train(seeds.homing);
         let tool = model.tool_model(&reg.pivot, &train);
         let registered_task_inv = crate::compile::task_frame(&registered).inverse();
@@ -370,7 +368,7 @@ impl RunState {
             metrics.enable_anatomy(model.bone.config().safety_margin_m, stations);
         }
         if teleop.is_none() {
-            metrics.enable_tracked((registered.q2 - registered.q1).norm());
+            metrics.enable_tracked(registered_len);
             metrics.enable_spectrum(rates.steps, dt);
         }
         let carry = Carry {
@@ -786,4 +784,28 @@ fn active_faults(f: &Faults, t: f64) -> u8 {
     (0..kind::NAMES.len())
         .filter(|&k| f.active(k, t))
         .fold(0, |m, k| m | (1 << k))
+}
+
+/// The path as the probe registered it: its ends picked with errors `e1` at Q₁ and `e2` at
+/// Q₂ (the paper's registration), the points between moved by the two errors blended by their
+/// arc length along the path (a plan registered through its ends).
+fn registered_path(path: &PlannedPath, e1: &Vector3<f64>, e2: &Vector3<f64>) -> PlannedPath {
+    let len = path.length();
+    let mut s = 0.0;
+    let mut prev = path.q1;
+    let via = path
+        .via
+        .iter()
+        .map(|p| {
+            s += (p - prev).norm();
+            prev = *p;
+            let f = if len > 0.0 { s / len } else { 0.0 };
+            p + e1 * (1.0 - f) + e2 * f
+        })
+        .collect();
+    PlannedPath {
+        q1: path.q1 + e1,
+        q2: path.q2 + e2,
+        via,
+    }
 }

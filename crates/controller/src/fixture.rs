@@ -14,19 +14,109 @@ use crate::estimator::{Eskf, EstimatorParams, ImuSample, PoseKf};
 use crate::handheld::{self, HandheldGeometry, KinematicsError};
 use nalgebra::{Isometry3, Point3, Vector3};
 
-/// The planned path: the segment Q₁Q₂ in the bone-marker frame (m).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The planned path in the bone-marker frame (m): the paper's segment Q₁Q₂, or a polyline
+/// Q₁ → `via`… → Q₂ (a laminectomy plan: passes over the lamina joined by depth steps).
+///
+/// Positions along the path are arc lengths from Q₁. A point is projected onto its nearest
+/// segment (the first of equally near ones), and its path-local frame is that segment's:
+/// along the segment, across it, and the given up direction made orthogonal to it. A segment
+/// (no `via`) keeps the paper's arithmetic exactly.
+#[derive(Clone, Debug, PartialEq)]
 pub struct PlannedPath {
     /// Start point Q₁ (bone frame).
     pub q1: Point3<f64>,
     /// End point Q₂ (bone frame).
     pub q2: Point3<f64>,
+    /// The polyline's points between Q₁ and Q₂, in order (empty: the segment Q₁Q₂).
+    pub via: Vec<Point3<f64>>,
+}
+
+/// The nearest segment of a path to a point: its ends, its index, the projection's parameter
+/// on it (unclamped) and the arc length at its start.
+struct Nearest {
+    a: Point3<f64>,
+    b: Point3<f64>,
+    index: usize,
+    t: f64,
+    s0: f64,
 }
 
 impl PlannedPath {
-    /// Orthogonal projection of `p` onto the segment (clamped to its ends), in the frame of the
-    /// path's points. This is M_o(V, P) of eq. 24.
+    /// The segment Q₁Q₂.
+    pub fn segment(q1: Point3<f64>, q2: Point3<f64>) -> PlannedPath {
+        PlannedPath {
+            q1,
+            q2,
+            via: Vec::new(),
+        }
+    }
+
+    /// The polyline through `points` (at least two; `None` otherwise).
+    pub fn polyline(points: &[Point3<f64>]) -> Option<PlannedPath> {
+        let (first, rest) = points.split_first()?;
+        let (last, via) = rest.split_last()?;
+        Some(PlannedPath {
+            q1: *first,
+            q2: *last,
+            via: via.to_vec(),
+        })
+    }
+
+    /// The path's points, Q₁ to Q₂.
+    pub fn points(&self) -> impl Iterator<Item = &Point3<f64>> + '_ {
+        std::iter::once(&self.q1)
+            .chain(self.via.iter())
+            .chain(std::iter::once(&self.q2))
+    }
+
+    /// The path's segments, in order.
+    pub fn segments(&self) -> impl Iterator<Item = (Point3<f64>, Point3<f64>)> + '_ {
+        self.points()
+            .zip(self.points().skip(1))
+            .map(|(a, b)| (*a, *b))
+    }
+
+    /// The number of segments.
+    pub fn segment_count(&self) -> usize {
+        self.via.len() + 1
+    }
+
+    /// The path's length (m).
+    pub fn length(&self) -> f64 {
+        if self.via.is_empty() {
+            return (self.q2 - self.q1).norm();
+        }
+        self.segments().map(|(a, b)| (b - a).norm()).sum()
+    }
+
+    /// The segment nearest to `p` (the first of equally near ones).
+    fn nearest(&self, p: &Point3<f64>) -> Nearest {
+        let mut best: Option<(f64, Nearest)> = None;
+        let mut s0 = 0.0;
+        for (index, (a, b)) in self.segments().enumerate() {
+            let d = b - a;
+            let len2 = d.norm_squared();
+            let t = if len2 > 0.0 {
+                (p - a).dot(&d) / len2
+            } else {
+                0.0
+            };
+            let dist2 = (p - (a + d * t.clamp(0.0, 1.0))).norm_squared();
+            if best.as_ref().is_none_or(|(b2, _)| dist2 < *b2) {
+                best = Some((dist2, Nearest { a, b, index, t, s0 }));
+            }
+            s0 += len2.sqrt();
+        }
+        best.expect("a path has a segment").1
+    }
+
+    /// Orthogonal projection of `p` onto the path (its nearest segment, clamped to the
+    /// segment's ends), in the frame of the path's points. This is M_o(V, P) of eq. 24.
     pub fn project(&self, p: &Point3<f64>) -> Point3<f64> {
+        if !self.via.is_empty() {
+            let n = self.nearest(p);
+            return n.a + (n.b - n.a) * n.t.clamp(0.0, 1.0);
+        }
         let d = self.q2 - self.q1;
         let len2 = d.norm_squared();
         if len2 == 0.0 {
@@ -36,16 +126,40 @@ impl PlannedPath {
         self.q1 + d * t
     }
 
-    /// The distance (m) from Q₁ of `p`'s projection onto the path's line (unclamped); `None`
-    /// for a path of no length.
+    /// The arc length (m) from Q₁ of `p`'s projection onto its nearest segment, unclamped
+    /// before Q₁ and past Q₂ (along the first and the last segment); `None` for a path of no
+    /// length.
     pub fn coordinate(&self, p: &Point3<f64>) -> Option<f64> {
+        if !self.via.is_empty() {
+            let n = self.nearest(p);
+            let len = (n.b - n.a).norm();
+            let last = n.index + 1 == self.segment_count();
+            let t = match (n.index == 0, last) {
+                (true, true) => n.t,
+                (true, false) => n.t.min(1.0),
+                (false, true) => n.t.max(0.0),
+                (false, false) => n.t.clamp(0.0, 1.0),
+            };
+            return (self.length() > 0.0).then(|| n.s0 + t * len);
+        }
         let d = self.q2 - self.q1;
         let len = d.norm();
         (len > 0.0).then(|| (p - self.q1).dot(&d) / len)
     }
 
-    /// The path's point `s` (m) from Q₁, clamped to the segment.
+    /// The path's point `s` (m) from Q₁ along it, clamped to the path.
     pub fn point_at(&self, s: f64) -> Point3<f64> {
+        if !self.via.is_empty() {
+            let mut rest = s.max(0.0);
+            for (a, b) in self.segments() {
+                let len = (b - a).norm();
+                if rest <= len && len > 0.0 {
+                    return a + (b - a) * (rest / len);
+                }
+                rest -= len;
+            }
+            return self.q2;
+        }
         let d = self.q2 - self.q1;
         let len = d.norm();
         if len > 0.0 {
@@ -55,11 +169,55 @@ impl PlannedPath {
         }
     }
 
-    /// The path with both ends mapped by `iso`.
+    /// The unit direction of the path at `s` (m from Q₁; clamped to the path), `None` for a
+    /// path of no length.
+    pub fn direction_at(&self, s: f64) -> Option<Vector3<f64>> {
+        let mut rest = s.max(0.0);
+        let mut last = None;
+        for (a, b) in self.segments() {
+            let len = (b - a).norm();
+            if len > 0.0 {
+                last = Some((b - a) / len);
+                if rest <= len {
+                    break;
+                }
+            }
+            rest -= len;
+        }
+        last
+    }
+
+    /// `p` in the path-local frame of its nearest segment, with `up` the direction that is
+    /// "out of the bone": (the arc length of its projection as [`PlannedPath::coordinate`],
+    /// its offset across the segment, its height above it), the axes along the segment, across
+    /// it (up × along) and `up` made orthogonal to it. `None` for a segment of no length or one
+    /// along `up`. For a segment along X with `up` = Z these are `p`'s own coordinates,
+    /// relative to Q₁.
+    pub fn local(&self, p: &Point3<f64>, up: &Vector3<f64>) -> Option<Point3<f64>> {
+        let (_, y, z) = self.local_axes(p, up)?;
+        let s = self.coordinate(p)?;
+        let d = p - self.nearest(p).a;
+        Some(Point3::new(s, d.dot(&y), d.dot(&z)))
+    }
+
+    /// The axes of `p`'s path-local frame ([`PlannedPath::local`]): along, across, up.
+    pub fn local_axes(
+        &self,
+        p: &Point3<f64>,
+        up: &Vector3<f64>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        let n = self.nearest(p);
+        let x = (n.b - n.a).try_normalize(0.0)?;
+        let z = (up - x * x.dot(up)).try_normalize(1e-9)?;
+        Some((x, z.cross(&x), z))
+    }
+
+    /// The path with every point mapped by `iso`.
     pub fn transformed(&self, iso: &Isometry3<f64>) -> PlannedPath {
         PlannedPath {
             q1: iso * self.q1,
             q2: iso * self.q2,
+            via: self.via.iter().map(|p| iso * p).collect(),
         }
     }
 }
@@ -831,10 +989,10 @@ mod tests {
     }
 
     fn path() -> PlannedPath {
-        PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.001),
-            q2: Point3::new(0.01, 0.0, -0.001),
-        }
+        PlannedPath::segment(
+            Point3::new(-0.01, 0.0, -0.001),
+            Point3::new(0.01, 0.0, -0.001),
+        )
     }
 
     /// The base held so that its home burr point sits at world point `p`, tool pointing down.
@@ -888,6 +1046,83 @@ mod tests {
         let d = out.deviation_display.unwrap();
         assert!((d - Vector3::new(0.0, 0.003, 0.002)).norm() < 1e-9);
         assert!(!out.saturated);
+    }
+
+    /// An L: 10 mm along +X, then 10 mm along +Y (m).
+    fn l_path() -> PlannedPath {
+        PlannedPath::polyline(&[
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.01, 0.0, 0.0),
+            Point3::new(0.01, 0.01, 0.0),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn a_polyline_projects_onto_its_nearest_segment_and_measures_along_its_arc() {
+        let p = l_path();
+        assert_eq!(p.length(), 0.02);
+        let q = Point3::new(0.012, 0.006, 0.001);
+        assert!((p.project(&q) - Point3::new(0.01, 0.006, 0.0)).norm() < 1e-15);
+        assert!((p.coordinate(&q).unwrap() - 0.016).abs() < 1e-15);
+        assert!((p.point_at(0.016) - Point3::new(0.01, 0.006, 0.0)).norm() < 1e-15);
+        // Across the second segment (along +Y) is up × along = −X; up is +Z.
+        let l = p.local(&q, &Vector3::z()).unwrap();
+        assert!(
+            (l - Point3::new(0.016, -0.002, 0.001)).norm() < 1e-15,
+            "{l}"
+        );
+        assert!((p.direction_at(0.016).unwrap() - Vector3::y()).norm() < 1e-15);
+        // Unclamped before Q₁ and past Q₂, along the end segments; clamped at the corner.
+        assert!((p.coordinate(&Point3::new(-0.003, 0.0, 0.0)).unwrap() + 0.003).abs() < 1e-15);
+        assert!((p.coordinate(&Point3::new(0.01, 0.013, 0.0)).unwrap() - 0.023).abs() < 1e-15);
+        assert!((p.coordinate(&Point3::new(0.012, -0.002, 0.0)).unwrap() - 0.01).abs() < 1e-15);
+        assert_eq!(p.point_at(1.0), p.q2);
+        assert_eq!(p.point_at(-1.0), p.q1);
+    }
+
+    #[test]
+    fn a_two_point_polyline_is_the_segment_and_its_local_frame_is_the_task_frame() {
+        let s = path();
+        assert_eq!(PlannedPath::polyline(&[s.q1, s.q2]).unwrap(), s);
+        assert!(PlannedPath::polyline(&[s.q1]).is_none());
+        let q = Point3::new(0.004, 0.003, 0.002);
+        let l = s.local(&q, &Vector3::z()).unwrap();
+        assert!((l.coords - (q - s.q1)).norm() < 1e-15, "{l}");
+        // A segment along the up direction has no local frame.
+        let vertical = PlannedPath::segment(Point3::origin(), Point3::new(0.0, 0.0, 0.01));
+        assert!(vertical.local(&q, &Vector3::z()).is_none());
+    }
+
+    #[test]
+    fn fixture_puts_the_burr_on_the_nearest_segment_of_a_polyline() {
+        let g = geometry();
+        // Along +X to x = 4 mm, then along +Y: the hand (as in the test above) is nearer the
+        // second segment (√8 mm) than the first (√13 mm).
+        let path = PlannedPath::polyline(&[
+            Point3::new(-0.01, 0.0, -0.001),
+            Point3::new(0.004, 0.0, -0.001),
+            Point3::new(0.004, 0.01, -0.001),
+        ])
+        .unwrap();
+        let mut c = VirtualFixture::new(&g, path, CommandLimits::default(), false);
+        let base = base_pose_for(&g, Vector3::new(0.002, 0.003, 0.001));
+        let mut out = c.update(&sample(0.0, base));
+        for k in 1..1000 {
+            out = c.update(&Inputs {
+                t: k as f64 * 1e-3,
+                tracker: None,
+                encoders: Vector3::zeros(),
+                imu: None,
+            });
+        }
+        let burr_world = base * Point3::from(handheld::fk(&g, &out.q_cmd).unwrap());
+        assert!(
+            (burr_world - Point3::new(0.004, 0.003, -0.001)).norm() < 1e-9,
+            "{burr_world}"
+        );
+        let d = out.deviation_display.unwrap();
+        assert!((d - Vector3::new(-0.002, 0.0, 0.002)).norm() < 1e-9, "{d}");
     }
 
     #[test]

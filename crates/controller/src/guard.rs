@@ -478,10 +478,10 @@ mod tests {
     }
 
     fn guarded(g: &HandheldGeometry) -> Guarded {
-        let path = PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.001),
-            q2: Point3::new(0.01, 0.0, -0.001),
-        };
+        let path = PlannedPath::segment(
+            Point3::new(-0.01, 0.0, -0.001),
+            Point3::new(0.01, 0.0, -0.001),
+        );
         guarded_on(g, path, params())
     }
 
@@ -580,10 +580,10 @@ mod tests {
         );
         assert_eq!(out.last().unwrap().guard, Some(GuardState::Clear));
         // A path drawn into the margin: the guard lifts the burr to it.
-        let path = PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.0022),
-            q2: Point3::new(0.01, 0.0, -0.0022),
-        };
+        let path = PlannedPath::segment(
+            Point3::new(-0.01, 0.0, -0.0022),
+            Point3::new(0.01, 0.0, -0.0022),
+        );
         let mut c = guarded_on(&g, path, params());
         let base = base_at(&g, Vector3::new(0.0, 0.0, -0.002));
         let out = run(&mut c, base, f64::INFINITY, 600);
@@ -600,10 +600,10 @@ mod tests {
     /// A path drawn 0.1 mm above the boundary: the burr's lowest point 3.9 mm deep, the
     /// boundary at 4 mm.
     fn shallow_path() -> PlannedPath {
-        PlannedPath {
-            q1: Point3::new(-0.01, 0.0, -0.0024),
-            q2: Point3::new(0.01, 0.0, -0.0024),
-        }
+        PlannedPath::segment(
+            Point3::new(-0.01, 0.0, -0.0024),
+            Point3::new(0.01, 0.0, -0.0024),
+        )
     }
 
     #[test]
@@ -611,7 +611,7 @@ mod tests {
         let g = HandheldGeometry::paper_optimum();
         // The burr starts on a path a quarter of the margin deep ([`shallow_path`]).
         let path = shallow_path();
-        let mut c = guarded_on(&g, path, params());
+        let mut c = guarded_on(&g, path.clone(), params());
         let base = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
         let out = run(&mut c, base, f64::INFINITY, 600);
         let first = out
@@ -649,7 +649,7 @@ mod tests {
         // The burr starts on a path a quarter of the margin deep ([`shallow_path`]), and the
         // hand moves sideways at 10 mm/s: the fixture alone would follow it with the sliders.
         let path = shallow_path();
-        let mut guard = guarded_on(&g, path, params());
+        let mut guard = guarded_on(&g, path.clone(), params());
         let mut law = VirtualFixture::new(&g, path, CommandLimits::default(), false);
         let start = base_at(&g, Vector3::new(0.0, 0.0, -0.0024));
         let mut enc = home_q(&g);

@@ -752,10 +752,10 @@ mod tests {
 
     /// The planned path: 20 mm along world x through the home burr point.
     fn path() -> PlannedPath {
-        PlannedPath {
-            q1: home_world() - Vector3::x() * 0.01,
-            q2: home_world() + Vector3::x() * 0.01,
-        }
+        PlannedPath::segment(
+            home_world() - Vector3::x() * 0.01,
+            home_world() + Vector3::x() * 0.01,
+        )
     }
 
     fn controller(params: TeleopParams, yaw: f64, haptic: bool) -> Teleoperation {
