@@ -24,7 +24,7 @@ struct Bound {
     crossings: usize,
 }
 
-const BOUNDS: [Bound; 8] = [
+const BOUNDS: [Bound; 9] = [
     // The fixture holds the burr to the registered path: rapier's 8 × 4 PGS lag moves it by
     // up to 0.041 mm (measured); crossings by one.
     Bound {
@@ -59,6 +59,14 @@ const BOUNDS: [Bound; 8] = [
         per_seed_mm: 0.09,
         mean_mm: 0.03,
         crossings: 2,
+    },
+    // The three passes of the laminectomy plan (issue 33, item 4), measured 2026-12-25: up to
+    // 0.027 mm a seed, 0.006 mm in the mean, no crossing on either. Bounds: about twice.
+    Bound {
+        name: "lamina_L4_passes",
+        per_seed_mm: 0.06,
+        mean_mm: 0.015,
+        crossings: 0,
     },
     Bound {
         name: "lamina_L4_respiration",

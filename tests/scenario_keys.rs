@@ -80,6 +80,7 @@ fn serde_keys() -> Vec<String> {
     s.robot.big_r_mm = Some(38.0);
     s.robot.l_mm = Some(53.0);
     s.robot.calibration = Some("unit.json".into());
+    s.path.plan = Some("plan.toml".into());
     s.bone.specific_energy_j_per_mm3 = Some(2.5e-4);
     s.bone.friction_coefficient = Some(0.3);
     s.bone.contact_stiffness_n_per_mm = Some(300.0);

@@ -119,8 +119,8 @@ fn check(s: &LoadedScenario, label: &str) {
     // 2. The plan from the perturbed truth, with the same measurements before the trial.
     let other = perturbed_truth(&model);
     let rebuilt = match (&plan.handheld, &plan.teleop) {
-        (Some(h), None) => Plan::handheld(&other, plan.path, h.tool),
-        (None, Some(t)) => Plan::teleop(&other, plan.path, t.slave_base, t.gravity.clone()),
+        (Some(h), None) => Plan::handheld(&other, plan.path.clone(), h.tool),
+        (None, Some(t)) => Plan::teleop(&other, plan.path.clone(), t.slave_base, t.gravity.clone()),
         _ => unreachable!(),
     };
     assert_eq!(

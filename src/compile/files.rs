@@ -32,6 +32,8 @@ pub struct LoadedScenario {
     pub calibration: Option<controller::asbuilt::AsBuilt>,
     /// The anatomy's files (`[anatomy]`), read.
     pub anatomy: Option<LoadedAnatomy>,
+    /// The plan's points between Q₁ and Q₂ (`path.plan`; bone frame, m), read.
+    pub path_via: Vec<nalgebra::Point3<f64>>,
 }
 
 /// The files of `[anatomy]`, read and checked at load.
@@ -277,6 +279,27 @@ pub fn parse_table(
         Some(a) if problems.is_empty() => load_anatomy(a, dir, &mut problems),
         _ => None,
     };
+    let mut path_via = Vec::new();
+    if let (true, Some(plan)) = (ok(crate::scenario::PATH_PLAN.key), &scenario.path.plan) {
+        let p = &scenario.path;
+        let read = match unreadable(&dir.join(plan), super::plan::MAX_PLAN_BYTES) {
+            Some(why) => Err(format!("{} {why}", dir.join(plan).display())),
+            None => std::fs::read_to_string(dir.join(plan))
+                .map_err(|e| format!("{}: {e}", dir.join(plan).display()))
+                .and_then(|t| {
+                    super::plan::parse_plan(&t, p.q1_mm, p.q2_mm)
+                        .map_err(|why| format!("{}: {why}", dir.join(plan).display()))
+                }),
+        };
+        match read {
+            Ok(v) => path_via = v,
+            Err(why) => problems.push(file_problem(
+                crate::scenario::PATH_PLAN.key,
+                plan,
+                format!("a laminectomy plan: {why}"),
+            )),
+        }
+    }
     if !problems.is_empty() {
         return Err(problems);
     }
@@ -290,6 +313,7 @@ pub fn parse_table(
         hand_replay,
         calibration,
         anatomy,
+        path_via,
     };
     if let Some(g) = &master_geometry {
         let sc = &loaded.scenario;
@@ -338,17 +362,19 @@ fn bone_problems(b: &BoneSection, lo: [f64; 3], hi: [f64; 3], mesh: &Path, out: 
 /// The planned path Q₁Q₂ of a scenario (bone frame, m).
 pub fn planned_path(s: &LoadedScenario) -> controller::fixture::PlannedPath {
     let p = &s.scenario.path;
-    controller::fixture::PlannedPath::segment(
-        nalgebra::Point3::from(nalgebra::Vector3::from(p.q1_mm) * 1e-3),
-        nalgebra::Point3::from(nalgebra::Vector3::from(p.q2_mm) * 1e-3),
-    )
+    controller::fixture::PlannedPath {
+        q1: nalgebra::Point3::from(nalgebra::Vector3::from(p.q1_mm) * 1e-3),
+        q2: nalgebra::Point3::from(nalgebra::Vector3::from(p.q2_mm) * 1e-3),
+        via: s.path_via.clone(),
+    }
 }
 
-/// The task frame S in the bone frame: origin Q₁, X_s along Q₁→Q₂, Z_s the bone's +z made
-/// orthogonal to X_s (out of the bone), Y_s = Z_s × X_s.
+/// The task frame S in the bone frame: origin Q₁, X_s along Q₁→Q₂ (a polyline's first
+/// segment), Z_s the bone's +z made orthogonal to X_s (out of the bone), Y_s = Z_s × X_s.
 pub fn task_frame(path: &controller::fixture::PlannedPath) -> nalgebra::Isometry3<f64> {
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-    let x = (path.q2 - path.q1).normalize();
+    let first = path.via.first().unwrap_or(&path.q2);
+    let x = (first - path.q1).normalize();
     let up = Vector3::z();
     let z = (up - x * x.dot(&up)).normalize();
     let y = z.cross(&x);

@@ -7,6 +7,7 @@
 
 pub mod files;
 pub mod model;
+pub mod plan;
 pub mod seeds;
 
 pub use files::{

@@ -299,7 +299,7 @@ impl Model {
             ..SolverSettings::default()
         };
         let path = planned_path(s);
-        let path_len_m = (path.q2 - path.q1).norm();
+        let path_len_m = path.length();
         let task_in_bone = task_frame(&path);
         let limits = CommandLimits {
             workspace_radius_m: sc.controller.workspace_radius_mm * 1e-3,

@@ -551,6 +551,9 @@ pub struct Operator {
     correction_now: Vector3<f64>,
     target: Vector3<f64>,
     velocity: Vector3<f64>,
+    /// The path the voluntary motion follows (task frame, from its origin), when it is not the
+    /// straight line along X_s.
+    course: Option<controller::fixture::PlannedPath>,
 }
 
 impl Operator {
@@ -589,7 +592,33 @@ impl Operator {
             correction_now: Vector3::zeros(),
             target: start,
             velocity: Vector3::zeros(),
+            course: None,
         })
+    }
+
+    /// The operator with its voluntary motion along `course` (task frame, starting at the
+    /// origin) at `speed_m_s`, instead of along X_s; it stops at the course's end. A course
+    /// of one segment along X_s is the straight line and changes nothing.
+    pub fn with_course(mut self, course: &controller::fixture::PlannedPath) -> Operator {
+        self.course = (!course.via.is_empty()).then(|| course.clone());
+        self
+    }
+
+    /// The voluntary position and velocity at `t` (task frame).
+    fn voluntary_at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let v = self.params.speed_m_s;
+        match &self.course {
+            None => (Vector3::new(v * t, 0.0, 0.0), Vector3::new(v, 0.0, 0.0)),
+            Some(c) => {
+                let s = v * t;
+                let dir = if s < c.length() {
+                    c.direction_at(s).unwrap_or_default()
+                } else {
+                    Vector3::zeros()
+                };
+                (c.point_at(s) - c.q1, dir * v)
+            }
+        }
     }
 
     /// The parameters.
@@ -634,7 +663,8 @@ impl Operator {
         let (c, c_vel) = self.correction_at(t);
         let (tremor, tremor_vel) = self.tremor_at(t);
         self.t = t;
-        self.voluntary = Vector3::new(self.params.speed_m_s * t, 0.0, 0.0);
+        let (voluntary, voluntary_vel) = self.voluntary_at(t);
+        self.voluntary = voluntary;
         self.tremor_now = tremor;
         self.correction_now = c;
         self.target = Vector3::from(self.params.start_offset_m)
@@ -642,10 +672,7 @@ impl Operator {
             + self.drift
             + self.tremor_now
             + self.correction_now;
-        self.velocity = Vector3::new(self.params.speed_m_s, 0.0, 0.0)
-            + self.drift_velocity()
-            + tremor_vel
-            + c_vel;
+        self.velocity = voluntary_vel + self.drift_velocity() + tremor_vel + c_vel;
         self.target
     }
 

@@ -432,7 +432,6 @@ impl Recorder {
         let steps_of = |sec: f64| ((sec * rate).round() as usize).max(1);
         let sc = &s.scenario;
         let path = crate::run::planned_path(s);
-        let (q1, q2) = (path.q1.coords, path.q2.coords);
         let burr_r = (0.5 * s.scenario.robot.burr_diameter_mm * 1e-3) as f32;
         let teleop = is_teleop(s);
         let mut r = Recorder {
@@ -442,7 +441,7 @@ impl Recorder {
             every: ((rate / opts.rate_hz).round() as usize).max(1),
             window_every: steps_of(WINDOW_S),
             update_every: steps_of(WINDOW_UPDATE_S),
-            path_length_m: (q2 - q1).norm(),
+            path_length_m: path.length(),
             links: Vec::new(),
             poses: Vec::new(),
             burr_task: Series::new(BURR_TASK_ENTITY, 3),
@@ -497,7 +496,7 @@ impl Recorder {
             error: None,
             master: None,
         };
-        let statics = r.log_statics(s, q1, q2);
+        let statics = r.log_statics(s, &path);
         if let Err(e) = statics {
             r.abort();
             return Err(fail(e));
@@ -508,8 +507,7 @@ impl Recorder {
     fn log_statics(
         &mut self,
         s: &LoadedScenario,
-        q1: Vector3<f64>,
-        q2: Vector3<f64>,
+        path: &controller::fixture::PlannedPath,
     ) -> Result<(), String> {
         let rec = &self.rec;
         let e = |e: rerun::RecordingStreamError| e.to_string();
@@ -568,10 +566,17 @@ impl Recorder {
         }
         rec.log_static(
             "world/bone/path",
-            &rerun::LineStrips3D::new([[f32x3(&q1), f32x3(&q2)]])
-                .with_colors([[40, 220, 40, 255]])
-                .with_radii([0.08e-3])
-                .with_labels(["planned path Q1Q2"]),
+            &rerun::LineStrips3D::new([path
+                .points()
+                .map(|p| f32x3(&p.coords))
+                .collect::<Vec<_>>()])
+            .with_colors([[40, 220, 40, 255]])
+            .with_radii([0.08e-3])
+            .with_labels([if path.via.is_empty() {
+                "planned path Q1Q2"
+            } else {
+                "planned path (plan)"
+            }]),
         )
         .map_err(e)?;
         rec.log_static(

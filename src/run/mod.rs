@@ -32,6 +32,7 @@
 //! in [`model::Rates`]; the seeds of every random stream come from [`model::Seeds`].
 
 pub mod control;
+pub mod course;
 pub mod hand;
 pub mod observe;
 pub mod options;

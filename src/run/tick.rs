@@ -3,6 +3,7 @@
 //! documentation of [`super`] says what runs at which rate).
 
 use super::control::{Commands, Control, MasterMeasurements, Measurements, Plan};
+use super::course::TaskPath;
 use super::hand::{Grip, Hand, Intent};
 use super::observe::{ControlState, Frame, MasterFrame, Metrics, Observer, RunResult};
 use super::options::{
@@ -185,6 +186,11 @@ pub struct RunState {
     respiration: Respiration,
     /// The registered path's task frame, inverted (the tracker's record is measured in it).
     registered_task_inv: Isometry3<f64>,
+    /// The registered path in its task frame (the tracker's record is measured against it).
+    registered_task: TaskPath,
+    /// The planned path in the task frame (the operator follows it, the metrics measure
+    /// against it).
+    task_path: TaskPath,
     /// The tool the controller believes in.
     tool: ToolModel,
     plant: Plant,
@@ -222,12 +228,20 @@ impl RunState {
 
         // The operator: the model (in hand space when teleoperated) or a replayed trajectory.
         let operator_params = teleop.map_or(&p.operator, |tm| &tm.operator).clone();
+        let task_path = TaskPath::new(&model.path, &model.task_in_bone);
         let intent = match &p.replay {
             Some(r) => Intent::Replay(r.clone()),
-            None => Intent::Operator(Box::new(
-                Operator::new(operator_params.for_trial(seeds.trial), seeds.operator)
-                    .map_err(|e| param_error(file, "operator", &e))?,
-            )),
+            None => {
+                let op = Operator::new(operator_params.for_trial(seeds.trial), seeds.operator)
+                    .map_err(|e| param_error(file, "operator", &e))?;
+                // A handheld operator moves the handle along the plan; the teleoperated one's
+                // hand space follows the paper's straight line.
+                let op = match teleop {
+                    None => op.with_course(task_path.path()),
+                    Some(_) => op,
+                };
+                Intent::Operator(Box::new(op))
+            }
         };
         let respiration = Respiration::new(p.respiration.clone(), seeds.respiration)
             .map_err(|e| param_error(file, "respiration", &e))?;
@@ -239,7 +253,9 @@ impl RunState {
         let registered_len = registered.length();
         let train = model.drive_train(seeds.homing);
         let tool = model.tool_model(&reg.pivot, &train);
-        let registered_task_inv = crate::compile::task_frame(&registered).inverse();
+        let registered_frame = crate::compile::task_frame(&registered);
+        let registered_task_inv = registered_frame.inverse();
+        let registered_task = TaskPath::new(&registered, &registered_frame);
 
         // Data: the plant, the hand on it, the sensors and the controller.
         let bone_home = Isometry3::identity();
@@ -358,13 +374,24 @@ impl RunState {
             // The residual bone at every voxel's step along the planned path.
             let (q1, q2) = (model.path.q1, model.path.q2);
             let h = model.bone.voxel_m();
-            let n = ((q2 - q1).norm() / h).ceil().max(1.0) as usize;
-            let stations = (0..=n)
-                .map(|i| {
-                    let p = q1 + (q2 - q1) * (i as f64 / n as f64);
-                    [p.x, p.y]
-                })
-                .collect();
+            let stations = if model.path.via.is_empty() {
+                let n = ((q2 - q1).norm() / h).ceil().max(1.0) as usize;
+                (0..=n)
+                    .map(|i| {
+                        let p = q1 + (q2 - q1) * (i as f64 / n as f64);
+                        [p.x, p.y]
+                    })
+                    .collect()
+            } else {
+                let len = model.path.length();
+                let n = (len / h).ceil().max(1.0) as usize;
+                (0..=n)
+                    .map(|i| {
+                        let p = model.path.point_at(len * i as f64 / n as f64);
+                        [p.x, p.y]
+                    })
+                    .collect()
+            };
             metrics.enable_anatomy(model.bone.config().safety_margin_m, stations);
         }
         if teleop.is_none() {
@@ -394,6 +421,8 @@ impl RunState {
             stopped: false,
             respiration,
             registered_task_inv,
+            registered_task,
+            task_path,
             tool,
             plant,
             hand,
@@ -520,8 +549,7 @@ impl RunState {
                 let perceived = if assisted {
                     c.display.map(|d| task_world.rotation.inverse() * d)
                 } else {
-                    let e = task_world.inverse() * burr;
-                    Some(Vector3::new(0.0, e.y, e.z))
+                    Some(self.task_path.deviation(&(task_world.inverse() * burr)))
                 };
                 self.hand.push_base(
                     t,
@@ -558,6 +586,7 @@ impl RunState {
                     if let (Some(m), Some(bo)) = (smp.base, smp.bone) {
                         let burr = m * Point3::from(*offset);
                         let task = self.registered_task_inv * (bo.inverse() * burr);
+                        let task = self.registered_task.local(&task);
                         metrics.observe_tracked([task.x, task.y, task.z]);
                     }
                 }
@@ -568,6 +597,7 @@ impl RunState {
                     if let (Some(b), Some(bo), Ok(p)) = (smp.base, smp.bone, self.tool.burr(&q)) {
                         let task =
                             self.registered_task_inv * (bo.inverse() * (b * Point3::from(p)));
+                        let task = self.registered_task.local(&task);
                         metrics.observe_tracked([task.x, task.y, task.z]);
                     }
                 }
@@ -747,7 +777,7 @@ impl RunState {
             step: k - rates.pre_steps,
             t: t + dt,
             burr,
-            burr_task: task_world.inverse() * burr,
+            burr_task: self.task_path.local(&(task_world.inverse() * burr)),
             p_n: if teleop.is_none() {
                 plant.robot.base_pose() * self.p_home_base
             } else {

@@ -68,6 +68,7 @@ pub const KEYS: &[Key] = &[
     CONTACT_STIFFNESS,
     Q1,
     Q2,
+    PATH_PLAN,
 ];
 
 pub const NAME: Key = Key::other(
@@ -340,6 +341,12 @@ pub const CONTACT_STIFFNESS: Key = Key::number(
     closed(10_000.0),
     "a stopped burr's contact with the bone (a prior, 200–500 N/mm: Hertz of the 3 mm burr on bone foam at 1–10 N); softer settles too slowly (40 N / (k · 3 mm/s): 0.13 s at 100)",
 );
+pub const PATH_PLAN: Key = Key::other(
+    "path.plan",
+    "—",
+    Kind::File,
+    "a laminectomy plan: a TOML file whose `via_mm` lists the points between Q1 and Q2 (bone frame, mm), in order; the path is the polyline Q1 → via… → Q2 (passes joined by depth steps), each segment at least 1 mm long and 1 mm across in x, y",
+);
 pub const Q1: Key = Key::number(
     "path.q1_mm",
     "mm",
@@ -360,7 +367,7 @@ pub const Q2: Key = Key::number(
 )
 .array(3)
 .required()
-.rule("at least 1 mm from Q1 in x, y");
+.rule("at least 1 mm from Q1 in x, y (without path.plan)");
 
 /// The `[anatomy]` keys.
 pub const ANATOMY_KEYS: &[Key] = &[

@@ -145,10 +145,12 @@ impl Scenario {
             .map(|i| (self.path.q2_mm[i] - self.path.q1_mm[i]).powi(2))
             .sum::<f64>()
             .sqrt();
+        // A plan's segments are checked one by one when it is read (compile::plan).
+        let plan = self.path.plan.is_some();
         p.check(
             "path",
             format!("{} mm between Q1 and Q2", number(len)),
-            !(len <= 1.0),
+            plan || !(len <= 1.0),
             "Q1 and Q2 at least 1 mm apart",
         );
         let across = (self.path.q2_mm[0] - self.path.q1_mm[0])
@@ -156,7 +158,7 @@ impl Scenario {
         p.check(
             "path",
             format!("{} mm between Q1 and Q2 in x, y", number(across)),
-            !(across < 1.0),
+            plan || !(across < 1.0),
             "Q1 and Q2 at least 1 mm apart horizontally (the task frame's Z_s is the bone's up made orthogonal to the path)",
         );
         let teleop = self.controller.kind == ControllerKind::Teleoperation;

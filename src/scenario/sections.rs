@@ -536,4 +536,7 @@ pub struct PathSection {
     pub q1_mm: [f64; 3],
     /// Q₂ in the bone frame (mm).
     pub q2_mm: [f64; 3],
+    /// A plan file listing the points between Q₁ and Q₂ (`path.plan`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<PathBuf>,
 }

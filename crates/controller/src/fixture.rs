@@ -140,7 +140,7 @@ impl PlannedPath {
                 (false, true) => n.t.max(0.0),
                 (false, false) => n.t.clamp(0.0, 1.0),
             };
-            return (self.length() > 0.0).then(|| n.s0 + t * len);
+            return (self.length() > 0.0).then_some(n.s0 + t * len);
         }
         let d = self.q2 - self.q1;
         let len = d.norm();
