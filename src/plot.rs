@@ -540,7 +540,7 @@ fn label_colour(label: u8) -> RGBColor {
 /// Two sections of a label volume (m, its frame), side by side: the axial plane `x = x_m`
 /// (y across, z up) and the sagittal plane `y = y_m` (x across, z up), sampled at the
 /// volume's finest spacing over the extent of its non-zero labels; `line`, if given, is drawn
-/// in the sagittal panel (`(x0, z0)`–`(x1, z1)`, m), e.g. a planned path. A legend names the
+/// in the sagittal panel (the polyline through its `(x, z)` points, m), e.g. a planned path. A legend names the
 /// labels shown.
 pub fn label_slices_png(
     path: &Path,
@@ -548,7 +548,7 @@ pub fn label_slices_png(
     vol: &crate::anatomy::LabelVolume,
     x_m: f64,
     y_m: f64,
-    line: Option<[[f64; 2]; 2]>,
+    line: Option<&[[f64; 2]]>,
 ) -> anyhow::Result<()> {
     let inv = vol
         .inverse_affine()
@@ -622,9 +622,9 @@ pub fn label_slices_png(
                 }
             }
             chart.draw_series(cells)?;
-            if let (1, Some([a, b])) = (k, line) {
+            if let (1, Some(points)) = (k, line) {
                 chart.draw_series(LineSeries::new(
-                    [(a[0] * 1e3, a[1] * 1e3), (b[0] * 1e3, b[1] * 1e3)],
+                    points.iter().map(|p| (p[0] * 1e3, p[1] * 1e3)),
                     RGBColor(30, 160, 60).stroke_width(3),
                 ))?;
             }

@@ -66,6 +66,29 @@ pub fn metrics_table(results: &[&ScenarioResult]) -> String {
                 mean_sd(&t.combined_mm, n),
             );
         }
+        // A plan's combined error per segment (passes and the ramps between them), the mean
+        // over the repetitions.
+        let by_segment: Vec<&Vec<crate::metrics::PathErrors>> = r
+            .runs
+            .iter()
+            .filter_map(|x| x.errors_by_segment.as_ref())
+            .collect();
+        if let Some(first) = by_segment.first() {
+            let means: Vec<String> = (0..first.len())
+                .map(|k| {
+                    let v: Vec<f64> = by_segment
+                        .iter()
+                        .filter_map(|e| e.get(k).map(|e| e.combined_mm))
+                        .collect();
+                    format!("{:.3}", v.iter().sum::<f64>() / v.len().max(1) as f64)
+                })
+                .collect();
+            let _ = writeln!(
+                out,
+                "  combined mm per segment of the plan, Q1 to Q2: {}",
+                means.join(" / ")
+            );
+        }
         let anatomy: Vec<&crate::run::observe::AnatomyMetrics> =
             r.runs.iter().filter_map(|x| x.anatomy.as_ref()).collect();
         if !anatomy.is_empty() {

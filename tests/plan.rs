@@ -71,6 +71,23 @@ fn a_plan_run_follows_the_polyline_and_measures_in_its_local_frame() {
     // (lamina_L4_assisted's single pass: 0.42 ± 0.13 mm over its 5 seeds).
     let e = result.errors.combined_mm;
     assert!(e < 0.8, "combined error {e:.3} mm");
+    // The errors per segment (3 passes, 2 ramps) share the run's samples between them.
+    let segs = result
+        .errors_by_segment
+        .as_ref()
+        .expect("a plan's errors per segment");
+    assert_eq!(segs.len(), 5);
+    let n: usize = segs.iter().map(|s| s.samples).sum();
+    assert_eq!(n, result.errors.samples);
+    let weighted: f64 = segs
+        .iter()
+        .map(|s| s.combined_mm * s.samples as f64)
+        .sum::<f64>();
+    assert!(
+        (weighted / n as f64 - e).abs() < 1e-9,
+        "{} against {e}",
+        weighted / n as f64
+    );
 }
 
 /// A scenario with `plan` next to it, holding `text`: the run's error names the key and field.
@@ -121,4 +138,29 @@ fn a_bad_plan_is_a_clear_error_naming_the_key_the_file_and_the_field() {
     assert!(e.contains("plan.toml: via_mm[0][2] = NaN"), "{e}");
     let e = bad_plan("via_mm = [[-8.0, 6.0, 11.0]]");
     assert!(e.contains("the segment from Q1 to via_mm[0]"), "{e}");
+}
+
+#[test]
+fn a_plan_with_teleoperation_is_refused() {
+    let dir = std::env::temp_dir().join(format!("surgbench-plan-teleop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(common::scenario_path("teleop_haptic.toml"))
+        .unwrap()
+        .replace(
+            "../models/",
+            &format!("{}/models/", env!("CARGO_MANIFEST_DIR")),
+        )
+        .replace("[path]\n", "[path]\nplan = \"plan.toml\"\n");
+    std::fs::write(dir.join("t.toml"), text).unwrap();
+    std::fs::write(dir.join("plan.toml"), "via_mm = [[0.0, 5.0, 0.0]]\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(["run", "t.toml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("t.toml: path.plan = \"plan.toml\""), "{e}");
+    assert!(e.contains("teleoperation"), "{e}");
 }

@@ -235,8 +235,9 @@ pub struct PictureArgs {
     /// The sagittal section's y (mm; 6: the lamina scenarios' path over the left L4 lamina).
     #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
     y_mm: f64,
-    /// A line to draw on the sagittal section, X0 Z0 X1 Z1 (mm), e.g. a planned path.
-    #[arg(long, num_args = 4, value_names = ["X0", "Z0", "X1", "Z1"], allow_negative_numbers = true)]
+    /// A line to draw on the sagittal section, X0 Z0 X1 Z1 … (mm; two points or more), e.g. a
+    /// planned path or a plan's passes.
+    #[arg(long, num_args = 4.., value_names = ["X0", "Z0", "X1", "Z1"], allow_negative_numbers = true)]
     line_mm: Option<Vec<f64>>,
     /// Replace an existing picture.
     #[arg(long)]
@@ -323,18 +324,31 @@ fn picture(a: &PictureArgs) -> Result<(), UserError> {
             )));
         }
     }
+    if let Some(l) = a.line_mm.as_ref().filter(|l| l.len() % 2 != 0) {
+        return Err(UserError::input(format!(
+            "--line-mm: pairs of X Z (mm), got {} numbers",
+            l.len()
+        )));
+    }
     let vol = crate::anatomy::nifti::read_nifti(&a.volume)?;
-    let line = a
+    let line: Option<Vec<[f64; 2]>> = a
         .line_mm
         .as_ref()
-        .map(|l| [[l[0] * 1e-3, l[1] * 1e-3], [l[2] * 1e-3, l[3] * 1e-3]]);
+        .map(|l| l.chunks(2).map(|p| [p[0] * 1e-3, p[1] * 1e-3]).collect());
     let title = a
         .volume
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    crate::plot::label_slices_png(&a.out, &title, &vol, a.x_mm * 1e-3, a.y_mm * 1e-3, line)
-        .map_err(|e| UserError::failure(format!("{e:#}")))?;
+    crate::plot::label_slices_png(
+        &a.out,
+        &title,
+        &vol,
+        a.x_mm * 1e-3,
+        a.y_mm * 1e-3,
+        line.as_deref(),
+    )
+    .map_err(|e| UserError::failure(format!("{e:#}")))?;
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }

@@ -39,6 +39,10 @@ pub struct RunResult {
     /// path as the probe registered it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub errors_as_tracked: Option<PathErrors>,
+    /// A plan's errors per segment, in order (its passes and the ramps between them): each
+    /// sample counts for the segment its arc length falls in (`path.plan` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub errors_by_segment: Option<Vec<PathErrors>>,
     /// Attenuation (dB) of the tremor band (6–12 Hz) from the handle's motion to the burr's
     /// (Welch spectra, [`crate::spectrum`]; handheld runs of at least 1.024 s).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -385,6 +389,8 @@ pub struct NearInterference {
 #[derive(Clone)]
 pub struct Metrics {
     acc: ErrorAccumulator,
+    /// A plan's segments: each one's arc length at its end (m) and its errors.
+    segments: Option<(Vec<f64>, Vec<ErrorAccumulator>)>,
     safety: SafetyMonitor,
     path_len_m: f64,
     geometry: HandheldGeometry,
@@ -447,6 +453,7 @@ impl Metrics {
     ) -> Self {
         Metrics {
             acc: ErrorAccumulator::default(),
+            segments: None,
             safety: SafetyMonitor::default(),
             path_len_m,
             geometry,
@@ -484,6 +491,18 @@ impl Metrics {
         every: usize,
     ) {
         self.interference = Some((check, every.max(1)));
+    }
+
+    /// Measures the errors per segment too, of a plan whose segments are `lengths_m` long.
+    pub fn enable_segments(&mut self, lengths_m: &[f64]) {
+        let ends = lengths_m
+            .iter()
+            .scan(0.0, |s, l| {
+                *s += l;
+                Some(*s)
+            })
+            .collect();
+        self.segments = Some((ends, vec![ErrorAccumulator::default(); lengths_m.len()]));
     }
 
     /// Measures the errors as the tracker records them too, against a registered path of
@@ -547,6 +566,10 @@ impl Metrics {
             seed,
             errors,
             errors_as_tracked: self.tracked.map(|(acc, _)| acc.errors()),
+            errors_by_segment: self
+                .segments
+                .as_ref()
+                .map(|(_, accs)| accs.iter().map(ErrorAccumulator::errors).collect()),
             tremor_attenuation_db: self
                 .trajectories
                 .as_ref()
@@ -629,7 +652,13 @@ impl Observer for Metrics {
         }
         // The path errors, the loop error, the slider positions against the closed-form FK.
         let e = &f.burr_task;
-        self.acc.add([e.x, e.y, e.z], self.path_len_m);
+        if self.acc.add([e.x, e.y, e.z], self.path_len_m) {
+            if let Some((ends, accs)) = &mut self.segments {
+                let k = ends.partition_point(|&end| end < e.x).min(ends.len() - 1);
+                let start = if k == 0 { 0.0 } else { ends[k - 1] };
+                accs[k].add([e.x - start, e.y, e.z], ends[k] - start);
+            }
+        }
         self.max_loop = self.max_loop.max(f.loop_error);
         if let Some((check, every)) = &self.interference {
             if f.step.is_multiple_of(*every) {

@@ -394,6 +394,10 @@ impl RunState {
             };
             metrics.enable_anatomy(model.bone.config().safety_margin_m, stations);
         }
+        if !model.path.via.is_empty() {
+            let lengths: Vec<f64> = model.path.segments().map(|(a, b)| (b - a).norm()).collect();
+            metrics.enable_segments(&lengths);
+        }
         if teleop.is_none() {
             metrics.enable_tracked(registered_len);
             metrics.enable_spectrum(rates.steps, dt);

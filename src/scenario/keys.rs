@@ -346,7 +346,8 @@ pub const PATH_PLAN: Key = Key::other(
     "—",
     Kind::File,
     "a laminectomy plan: a TOML file whose `via_mm` lists the points between Q1 and Q2 (bone frame, mm), in order; the path is the polyline Q1 → via… → Q2 (passes joined by depth steps), each segment at least 1 mm long and 1 mm across in x, y",
-);
+)
+.rule("not with controller.kind = \"teleoperation\"");
 pub const Q1: Key = Key::number(
     "path.q1_mm",
     "mm",

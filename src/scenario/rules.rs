@@ -162,6 +162,14 @@ impl Scenario {
             "Q1 and Q2 at least 1 mm apart horizontally (the task frame's Z_s is the bone's up made orthogonal to the path)",
         );
         let teleop = self.controller.kind == ControllerKind::Teleoperation;
+        if let (true, Some(f)) = (teleop, &self.path.plan) {
+            p.check(
+                PATH_PLAN.key,
+                format!("{:?}", f.display().to_string()),
+                false,
+                "not with controller.kind = \"teleoperation\": the master's operator follows the paper's straight course",
+            );
+        }
         p.check(
             "master",
             if self.master.is_some() {
