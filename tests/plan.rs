@@ -90,6 +90,15 @@ fn a_plan_run_follows_the_polyline_and_measures_in_its_local_frame() {
     );
 }
 
+/// `surgbench ARGS` run in `dir`.
+fn surgbench_in(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_surgbench"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
 /// A scenario with `plan` next to it, holding `text`: the run's error names the key and field.
 fn bad_plan(text: &str) -> String {
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
@@ -115,11 +124,7 @@ fn bad_plan(text: &str) -> String {
         );
     std::fs::write(dir.join("s.toml"), scenario).unwrap();
     std::fs::write(dir.join("plan.toml"), text).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
-        .args(["run", "s.toml", "--json"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = surgbench_in(&dir, &["run", "s.toml", "--json"]);
     assert_eq!(
         o.status.code(),
         Some(2),
@@ -153,11 +158,7 @@ fn a_plan_with_teleoperation_is_refused() {
         .replace("[path]\n", "[path]\nplan = \"plan.toml\"\n");
     std::fs::write(dir.join("t.toml"), text).unwrap();
     std::fs::write(dir.join("plan.toml"), "via_mm = [[0.0, 5.0, 0.0]]\n").unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_surgbench"))
-        .args(["run", "t.toml"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = surgbench_in(&dir, &["run", "t.toml"]);
     let _ = std::fs::remove_dir_all(&dir);
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");

@@ -1002,6 +1002,20 @@ mod tests {
         Isometry3::from_parts(Translation3::from(p - rot * home), rot)
     }
 
+    /// `c` after one tracker sample of `base` at t = 0 and `ticks` − 1 ticks (1 kHz) without.
+    fn settled(c: &mut VirtualFixture, base: Isometry3<f64>, ticks: usize) -> Outputs {
+        let mut out = c.update(&sample(0.0, base));
+        for k in 1..ticks {
+            out = c.update(&Inputs {
+                t: k as f64 * 1e-3,
+                tracker: None,
+                encoders: Vector3::zeros(),
+                imu: None,
+            });
+        }
+        out
+    }
+
     fn sample(t: f64, base: Isometry3<f64>) -> Inputs {
         Inputs {
             t,
@@ -1031,15 +1045,7 @@ mod tests {
         let mut c = VirtualFixture::new(&g, path(), CommandLimits::default(), false);
         // Hand 3 mm off to the side and 2 mm too high.
         let base = base_pose_for(&g, Vector3::new(0.002, 0.003, 0.001));
-        let mut out = c.update(&sample(0.0, base));
-        for k in 1..1000 {
-            out = c.update(&Inputs {
-                t: k as f64 * 1e-3,
-                tracker: None,
-                encoders: Vector3::zeros(),
-                imu: None,
-            });
-        }
+        let out = settled(&mut c, base, 1000);
         let burr_base = handheld::fk(&g, &out.q_cmd).unwrap();
         let burr_world = base * Point3::from(burr_base);
         assert!((burr_world - Point3::new(0.002, 0.0, -0.001)).norm() < 1e-9);
@@ -1107,15 +1113,7 @@ mod tests {
         .unwrap();
         let mut c = VirtualFixture::new(&g, path, CommandLimits::default(), false);
         let base = base_pose_for(&g, Vector3::new(0.002, 0.003, 0.001));
-        let mut out = c.update(&sample(0.0, base));
-        for k in 1..1000 {
-            out = c.update(&Inputs {
-                t: k as f64 * 1e-3,
-                tracker: None,
-                encoders: Vector3::zeros(),
-                imu: None,
-            });
-        }
+        let out = settled(&mut c, base, 1000);
         let burr_world = base * Point3::from(handheld::fk(&g, &out.q_cmd).unwrap());
         assert!(
             (burr_world - Point3::new(0.004, 0.003, -0.001)).norm() < 1e-9,
@@ -1130,15 +1128,7 @@ mod tests {
         let g = geometry();
         let mut c = VirtualFixture::new(&g, path(), CommandLimits::default(), false);
         let base = base_pose_for(&g, Vector3::new(0.0, 0.02, 0.0));
-        let mut out = c.update(&sample(0.0, base));
-        for k in 1..2000 {
-            out = c.update(&Inputs {
-                t: k as f64 * 1e-3,
-                tracker: None,
-                encoders: Vector3::zeros(),
-                imu: None,
-            });
-        }
+        let out = settled(&mut c, base, 2000);
         assert!(out.saturated);
         let burr = handheld::fk(&g, &out.q_cmd).unwrap();
         let home = handheld::fk(&g, &home_q(&g)).unwrap();
