@@ -282,13 +282,14 @@ pub fn parse_table(
     let mut path_via = Vec::new();
     if let (true, Some(plan)) = (ok(crate::scenario::PATH_PLAN.key), &scenario.path.plan) {
         let p = &scenario.path;
-        let read = match unreadable(&dir.join(plan), super::plan::MAX_PLAN_BYTES) {
-            Some(why) => Err(format!("{} {why}", dir.join(plan).display())),
-            None => std::fs::read_to_string(dir.join(plan))
-                .map_err(|e| format!("{}: {e}", dir.join(plan).display()))
+        let plan_file = dir.join(plan);
+        let read = match unreadable(&plan_file, super::plan::MAX_PLAN_BYTES) {
+            Some(why) => Err(format!("{} {why}", plan_file.display())),
+            None => std::fs::read_to_string(&plan_file)
+                .map_err(|e| format!("{}: {e}", plan_file.display()))
                 .and_then(|t| {
                     super::plan::parse_plan(&t, p.q1_mm, p.q2_mm)
-                        .map_err(|why| format!("{}: {why}", dir.join(plan).display()))
+                        .map_err(|why| format!("{}: {why}", plan_file.display()))
                 }),
         };
         match read {

@@ -44,10 +44,7 @@ impl TaskPath {
     /// path: the across and up parts, in the task frame.
     pub fn deviation(&self, p: &Point3<f64>) -> Vector3<f64> {
         if !self.is_segment() {
-            let up = Vector3::z();
-            if let (Some(l), Some((_, y, z))) =
-                (self.path.local(p, &up), self.path.local_axes(p, &up))
-            {
+            if let Some((l, y, z)) = self.path.local_frame(p, &Vector3::z()) {
                 return y * l.y + z * l.z;
             }
         }

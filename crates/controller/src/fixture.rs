@@ -130,21 +130,29 @@ impl PlannedPath {
     /// before Q₁ and past Q₂ (along the first and the last segment); `None` for a path of no
     /// length.
     pub fn coordinate(&self, p: &Point3<f64>) -> Option<f64> {
-        if !self.via.is_empty() {
-            let n = self.nearest(p);
-            let len = (n.b - n.a).norm();
-            let last = n.index + 1 == self.segment_count();
-            let t = match (n.index == 0, last) {
-                (true, true) => n.t,
-                (true, false) => n.t.min(1.0),
-                (false, true) => n.t.max(0.0),
-                (false, false) => n.t.clamp(0.0, 1.0),
-            };
-            return (self.length() > 0.0).then_some(n.s0 + t * len);
+        if self.via.is_empty() {
+            return self.arc(p, None);
         }
-        let d = self.q2 - self.q1;
-        let len = d.norm();
-        (len > 0.0).then(|| (p - self.q1).dot(&d) / len)
+        self.arc(p, Some(&self.nearest(p)))
+    }
+
+    /// [`PlannedPath::coordinate`] of `p`, given its nearest segment `n` (a polyline's; `None`
+    /// for the segment Q₁Q₂, which keeps the paper's arithmetic).
+    fn arc(&self, p: &Point3<f64>, n: Option<&Nearest>) -> Option<f64> {
+        let Some(n) = n else {
+            let d = self.q2 - self.q1;
+            let len = d.norm();
+            return (len > 0.0).then(|| (p - self.q1).dot(&d) / len);
+        };
+        let len = (n.b - n.a).norm();
+        let last = n.index + 1 == self.segment_count();
+        let t = match (n.index == 0, last) {
+            (true, true) => n.t,
+            (true, false) => n.t.min(1.0),
+            (false, true) => n.t.max(0.0),
+            (false, false) => n.t.clamp(0.0, 1.0),
+        };
+        (self.length() > 0.0).then_some(n.s0 + t * len)
     }
 
     /// The path's point `s` (m) from Q₁ along it, clamped to the path.
@@ -194,22 +202,23 @@ impl PlannedPath {
     /// along `up`. For a segment along X with `up` = Z these are `p`'s own coordinates,
     /// relative to Q₁.
     pub fn local(&self, p: &Point3<f64>, up: &Vector3<f64>) -> Option<Point3<f64>> {
-        let (_, y, z) = self.local_axes(p, up)?;
-        let s = self.coordinate(p)?;
-        let d = p - self.nearest(p).a;
-        Some(Point3::new(s, d.dot(&y), d.dot(&z)))
+        self.local_frame(p, up).map(|(l, _, _)| l)
     }
 
-    /// The axes of `p`'s path-local frame ([`PlannedPath::local`]): along, across, up.
-    pub fn local_axes(
+    /// [`PlannedPath::local`] of `p` with the frame's across and up axes, from one search for
+    /// the nearest segment.
+    pub fn local_frame(
         &self,
         p: &Point3<f64>,
         up: &Vector3<f64>,
-    ) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    ) -> Option<(Point3<f64>, Vector3<f64>, Vector3<f64>)> {
         let n = self.nearest(p);
         let x = (n.b - n.a).try_normalize(0.0)?;
         let z = (up - x * x.dot(up)).try_normalize(1e-9)?;
-        Some((x, z.cross(&x), z))
+        let y = z.cross(&x);
+        let s = self.arc(p, (!self.via.is_empty()).then_some(&n))?;
+        let d = p - n.a;
+        Some((Point3::new(s, d.dot(&y), d.dot(&z)), y, z))
     }
 
     /// The path with every point mapped by `iso`.
