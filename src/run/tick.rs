@@ -172,6 +172,25 @@ struct Carry {
     f_feedback: Vector3<f64>,
 }
 
+/// What the first half of a tick ([`RunState::sense`]) hands to its second
+/// ([`RunState::act`]).
+#[derive(Clone, Debug)]
+struct Pending {
+    t: f64,
+    measuring: bool,
+    bone_pose: Isometry3<f64>,
+    /// What the hand did.
+    action: super::hand::HandAction,
+    /// The tracker's sample of this step, if any.
+    sample: Option<crate::sensors::TrackerSample>,
+    /// The master's joints as the bodies held them before the step.
+    angles: Option<[f64; 7]>,
+    /// The task frame in the world.
+    task_world: Isometry3<f64>,
+    /// The controller's measurements, when it was due.
+    measured: Option<Measurements>,
+}
+
 /// Everything one repetition carries from tick to tick (MuJoCo's `mjData` beside the
 /// [`Model`]'s `mjModel`): the plant's true state, the hand, the sensors, the controller, the
 /// guard and the metrics. The model is shared and never changes; a state can be cloned at any
@@ -210,6 +229,8 @@ pub struct RunState {
     metrics: Metrics,
     carry: Carry,
     last_progress: usize,
+    /// A tick between [`RunState::sense`] and [`RunState::act`].
+    pending: Option<Pending>,
     /// Wall clock: the repetition's start and its measured phase's (`run --timing`).
     wall: std::time::Instant,
     measured_from: Option<std::time::Instant>,
@@ -440,6 +461,7 @@ impl RunState {
             metrics,
             carry,
             last_progress: 0,
+            pending: None,
             wall,
             measured_from: None,
         })
@@ -494,21 +516,41 @@ impl RunState {
             .result(self.seed, &self.plant.bone, self.wall, self.measured_from)
     }
 
-    /// One tick (one physics step), its parts in the order of the module documentation.
+    /// One tick (one physics step), its parts in the order of the module documentation: the
+    /// first half ([`RunState::sense`]), the built-in law when the controller is due, the
+    /// second half ([`RunState::act`]).
     pub fn step(
         &mut self,
         model: &Model,
         opts: &RunOptions<'_>,
         observer: &mut dyn Observer,
     ) -> Result<(), UserError> {
+        let measured = self.sense(model, opts)?;
+        let cmd = measured.map(|m| self.control.update(&m));
+        self.act(model, opts, observer, cmd)
+    }
+
+    /// The built-in law's commands for `m` (the law's state moves on, as at a tick of
+    /// [`RunState::step`]). An external controller that calls it at every tick and sends what
+    /// it returns runs the repetition [`RunState::step`] runs, bit for bit.
+    pub fn law(&mut self, m: &Measurements) -> Commands {
+        self.control.update(m)
+    }
+
+    /// The first half of a tick: respiration, the operator and hand, the tracker (parts 1–3),
+    /// then the controller's measurements when it is due at this tick (`None` otherwise). The
+    /// tick ends with [`RunState::act`], given the commands for these measurements (and
+    /// `None` when there were none).
+    pub fn sense(
+        &mut self,
+        model: &Model,
+        opts: &RunOptions<'_>,
+    ) -> Result<Option<Measurements>, UserError> {
         let k = self.k;
-        let seed = self.seed;
         let rates = model.rates;
         let dt = rates.dt;
-        let radius = model.burr_radius_m;
         let teleop = model.teleop();
         let bone_home = Isometry3::identity();
-        let held_body = if teleop.is_some() { "link5" } else { "base" };
         let assisted = !matches!(model.mode, Mode::Handheld(ControllerKind::Locked));
         let c = &mut self.carry;
         let plant = &mut self.plant;
@@ -609,8 +651,8 @@ impl RunState {
         }
         // The master's joints as the bodies hold them now (the capstans' joint side).
         let angles = plant.master.as_ref().map(|m| m.world.joint_angles());
-        // 4. Controller and servo at the controller's rate: measurements in, commands out.
-        let tick = if rates.servo.due(k) {
+        // 4a. The controller's measurements, when it is due.
+        let measured = if rates.servo.due(k) {
             let sliders = sensors.slider_encoders(plant, t);
             let master = match (&plant.master, &sensors.master, &angles) {
                 (Some(m), Some(enc), Some(a)) => {
@@ -631,50 +673,109 @@ impl RunState {
                 imu,
                 master,
             };
-            let cmd: Commands = self.control.update(&measured);
-            if let Some(log) = &mut self.control_log {
-                log.push((measured, cmd));
-            }
-            // A lost servo cycle (an EtherCAT frame) never reaches the drives: they keep the
-            // last command they received.
-            if !sensors.faults.active(kind::SERVO, t) {
-                c.q_cmd = cmd.q_cmd;
-                c.v_offset = cmd.velocity_offset;
-            }
-            c.display = cmd.display;
-            c.spindle = cmd.spindle_on;
-            c.control_state = ControlState {
-                estimate: cmd.estimate,
-                guard: cmd.guard,
-                guard_clearance: cmd.guard_clearance,
-                imu,
-                velocity_offset: cmd.velocity_offset,
-            };
-            if let Some(out) = &cmd.teleop {
-                c.slave_target = out.slave_target;
-                c.tau_cmd = out.master_torque;
-                c.haptic_force = out.haptic_force;
-                // The part of the rendered force that is cutting-force feedback, as the law
-                // renders it from the force sensor's reading (the operator adapts to it as to
-                // a tool's weight; not to the fixture's restoring force).
-                c.f_feedback = out.force_feedback * out.haptic_fraction;
-            }
-            let stalled = sensors
-                .faults
-                .section
-                .drive_stall
-                .filter(|_| sensors.faults.active(kind::STALL, t))
-                .map(|f| (f.slider as usize).clamp(1, 3) - 1);
-            plant.servo(
-                &c.q_cmd,
-                &sliders,
-                rates.servo_dt(),
-                stalled,
-                c.v_offset.as_ref(),
-            );
-            Some(cmd.tick)
+            Some(measured)
         } else {
             None
+        };
+        self.pending = Some(Pending {
+            t,
+            measuring,
+            bone_pose,
+            action,
+            sample,
+            angles,
+            task_world,
+            measured,
+        });
+        Ok(measured)
+    }
+
+    /// The second half of the tick begun by [`RunState::sense`]: the controller's commands
+    /// `cmd` (for the measurements it returned; `None` when it returned none) to the drives,
+    /// then the capstans, cutting, physics, the guard and the observers (parts 4–9).
+    pub fn act(
+        &mut self,
+        model: &Model,
+        opts: &RunOptions<'_>,
+        observer: &mut dyn Observer,
+        cmd: Option<Commands>,
+    ) -> Result<(), UserError> {
+        let Some(Pending {
+            t,
+            measuring,
+            bone_pose,
+            action,
+            sample,
+            angles,
+            task_world,
+            measured,
+        }) = self.pending.take()
+        else {
+            return Err(UserError::failure("RunState::act without RunState::sense"));
+        };
+        let k = self.k;
+        let seed = self.seed;
+        let rates = model.rates;
+        let dt = rates.dt;
+        let radius = model.burr_radius_m;
+        let teleop = model.teleop();
+        let held_body = if teleop.is_some() { "link5" } else { "base" };
+        let c = &mut self.carry;
+        let plant = &mut self.plant;
+        let sensors = &mut self.sensors;
+        let metrics = &mut self.metrics;
+        // 4b. The commands to the drives.
+        let tick = match (measured, cmd) {
+            (Some(measured), Some(cmd)) => {
+                let (sliders, imu) = (measured.sliders, measured.imu);
+                if let Some(log) = &mut self.control_log {
+                    log.push((measured, cmd));
+                }
+                // A lost servo cycle (an EtherCAT frame) never reaches the drives: they keep the
+                // last command they received.
+                if !sensors.faults.active(kind::SERVO, t) {
+                    c.q_cmd = cmd.q_cmd;
+                    c.v_offset = cmd.velocity_offset;
+                }
+                c.display = cmd.display;
+                c.spindle = cmd.spindle_on;
+                c.control_state = ControlState {
+                    estimate: cmd.estimate,
+                    guard: cmd.guard,
+                    guard_clearance: cmd.guard_clearance,
+                    imu,
+                    velocity_offset: cmd.velocity_offset,
+                };
+                if let Some(out) = &cmd.teleop {
+                    c.slave_target = out.slave_target;
+                    c.tau_cmd = out.master_torque;
+                    c.haptic_force = out.haptic_force;
+                    // The part of the rendered force that is cutting-force feedback, as the law
+                    // renders it from the force sensor's reading (the operator adapts to it as to
+                    // a tool's weight; not to the fixture's restoring force).
+                    c.f_feedback = out.force_feedback * out.haptic_fraction;
+                }
+                let stalled = sensors
+                    .faults
+                    .section
+                    .drive_stall
+                    .filter(|_| sensors.faults.active(kind::STALL, t))
+                    .map(|f| (f.slider as usize).clamp(1, 3) - 1);
+                plant.servo(
+                    &c.q_cmd,
+                    &sliders,
+                    rates.servo_dt(),
+                    stalled,
+                    c.v_offset.as_ref(),
+                );
+                Some(cmd.tick)
+            }
+            (None, None) => None,
+            _ => {
+                return Err(UserError::failure(
+                    "RunState::act: commands without measurements, or none for them",
+                ))
+            }
         };
         // 5. The capstans carry the motor torques to the master's joints.
         if let (Some(m), Some(a)) = (&mut plant.master, &angles) {
