@@ -946,6 +946,10 @@ struct RunArgs {
     /// Repetitions (default: the scenario's).
     #[arg(long, allow_negative_numbers = true, value_parser = parse_repeats)]
     repeats: Option<u32>,
+    /// Set a scenario key over the file's (repeatable): `--set tracker.rate_hz=250`,
+    /// `--set controller.kind=imu_fusion`. Checked as the file's own keys are.
+    #[arg(long, value_name = "KEY=VALUE", value_parser = crate::compile::parse_override)]
+    set: Vec<(String, toml::Value)>,
     /// Print one line per repetition too.
     #[arg(long)]
     per_run: bool,
@@ -1029,7 +1033,7 @@ fn run_run(a: &RunArgs) -> Result<(), UserError> {
     let mut loaded: Vec<_> = a
         .files
         .iter()
-        .map(|f| crate::compile::load(f))
+        .map(|f| crate::compile::load_with(f, &a.set))
         .collect::<Result<_, _>>()?;
     if let Some(w) = a.world {
         for s in &mut loaded {

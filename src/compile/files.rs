@@ -141,6 +141,45 @@ pub fn load(file: &Path) -> Result<LoadedScenario, UserError> {
     parse(file, text)
 }
 
+/// [`load`] with `overrides` applied over the file's keys: each a dotted scenario key
+/// (`tracker.rate_hz`) and its value, set in the file's table before it is validated (as a
+/// sweep's `set`), so that every problem names its key and value as it would in the file.
+/// `run --set` and the Python package's `load` take this path.
+pub fn load_with(
+    file: &Path,
+    overrides: &[(String, toml::Value)],
+) -> Result<LoadedScenario, UserError> {
+    if overrides.is_empty() {
+        return load(file);
+    }
+    let file = &crate::builtin::resolve_scenario(file)?;
+    let text = scenario::read(file)?;
+    let mut doc = scenario::parse_toml(file, &text)?;
+    for (k, v) in overrides {
+        crate::validate::insert(&mut doc, k, v.clone());
+    }
+    let text = toml::to_string(&doc)
+        .map_err(|e| UserError::input(format!("{}: the overrides: {e}", file.display())))?;
+    parse(file, text)
+}
+
+/// One `KEY=VALUE` of `run --set`: the value as a TOML value (`250`, `true`, `[1, 2, 3]`,
+/// `"text"`), or a bare word as a string (`controller.kind=imu_fusion`).
+pub fn parse_override(s: &str) -> Result<(String, toml::Value), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected KEY=VALUE (e.g. tracker.rate_hz=250), got {s:?}"))?;
+    let (k, v) = (k.trim(), v.trim());
+    if k.is_empty() {
+        return Err(format!("expected KEY=VALUE with a scenario key, got {s:?}"));
+    }
+    let value = match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(v.into())),
+        Err(_) => toml::Value::String(v.into()),
+    };
+    Ok((k.to_string(), value))
+}
+
 /// Parses and validates scenario `text` as if read from `file`.
 pub fn parse(file: &Path, text: String) -> Result<LoadedScenario, UserError> {
     let name = file.display().to_string();

@@ -11,8 +11,9 @@ pub mod plan;
 pub mod seeds;
 
 pub use files::{
-    apply_world, check_overrides, load, master_start, parse, parse_table, planned_path, task_frame,
-    teleop_mapping, teleop_start_problem, LoadedScenario, MAX_MODEL_BYTES,
+    apply_world, check_overrides, load, load_with, master_start, parse, parse_override,
+    parse_table, planned_path, task_frame, teleop_mapping, teleop_start_problem, LoadedScenario,
+    MAX_MODEL_BYTES,
 };
 pub use model::{Every, Mode, Model, Parts, Rates, TeleopModel, POSITIONING_S};
 pub use seeds::Seeds;
