@@ -74,15 +74,17 @@ fn main() {
     // Build again when HEAD moves: HEAD itself, the branch it names, the packed refs.
     if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
         let dir = std::path::PathBuf::from(dir);
-        println!("cargo:rerun-if-changed={}", dir.join("HEAD").display());
-        // In a linked worktree the branches live in the common folder.
+        // In a linked worktree the branches live in the common folder. Only files that
+        // exist: Cargo counts a missing one as changed, and would run this script (and build
+        // the crate again) at every build of a checkout without packed refs.
         let common = git(&["rev-parse", "--git-common-dir"]).map_or(dir.clone(), Into::into);
-        println!(
-            "cargo:rerun-if-changed={}",
-            common.join("packed-refs").display()
-        );
-        if let Some(r) = git(&["symbolic-ref", "-q", "HEAD"]) {
-            println!("cargo:rerun-if-changed={}", common.join(r).display());
+        let branch = git(&["symbolic-ref", "-q", "HEAD"]).map(|r| common.join(r));
+        for f in [Some(dir.join("HEAD")), Some(common.join("packed-refs")), branch]
+            .into_iter()
+            .flatten()
+            .filter(|f| f.exists())
+        {
+            println!("cargo:rerun-if-changed={}", f.display());
         }
     }
 }
