@@ -79,10 +79,14 @@ fn main() {
         // the crate again) at every build of a checkout without packed refs.
         let common = git(&["rev-parse", "--git-common-dir"]).map_or(dir.clone(), Into::into);
         let branch = git(&["symbolic-ref", "-q", "HEAD"]).map(|r| common.join(r));
-        for f in [Some(dir.join("HEAD")), Some(common.join("packed-refs")), branch]
-            .into_iter()
-            .flatten()
-            .filter(|f| f.exists())
+        for f in [
+            Some(dir.join("HEAD")),
+            Some(common.join("packed-refs")),
+            branch,
+        ]
+        .into_iter()
+        .flatten()
+        .filter(|f| f.exists())
         {
             println!("cargo:rerun-if-changed={}", f.display());
         }

@@ -5,14 +5,16 @@
 # note when it is missing; tests/live.rs runs its rerun 0.36.3 gRPC server, tests/export.rs
 # reads Parquet with its pandas, tests/schema.rs validates with its jsonschema). With `interop`: the venv of tests/interop/check.py at
 # target/interop-venv from tests/interop/requirements.txt (Pinocchio, MuJoCo, yourdfpy, colcon;
-# tests/interop.rs).
+# tests/interop.rs). With `python`: the venv of the Python package's tests at target/py-venv
+# from python/requirements-test.txt (maturin, numpy, gymnasium, pytest; tests/python.rs builds
+# the package into it).
 #
 # Idempotent: a venv whose marker (target/ci-venv/.requirements.sha256) matches the
 # requirements file is reused as it is; an incomplete or outdated one is rebuilt. When the
 # package index cannot be reached (or no usable python3 is there), it prints a note, leaves no
 # venv behind, and exits 0, so the test skips; any other failure exits non-zero.
 #
-# Usage: bash .ci/python-venv.sh [interop]     (PYTHON=python3.11 to choose the interpreter)
+# Usage: bash .ci/python-venv.sh [interop|python]     (PYTHON=python3.11 to choose the interpreter)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,8 +33,15 @@ case "${1:-recordings}" in
     test=interop
     imports='import pinocchio, mujoco, yourdfpy; print("python venv: pinocchio", pinocchio.__version__, "mujoco", mujoco.__version__, "yourdfpy", yourdfpy.__version__)'
     ;;
+  python)
+    venv=target/py-venv
+    req=python/requirements-test.txt
+    probe=gymnasium
+    test=python
+    imports='import gymnasium, numpy, pytest, maturin; print("python venv: gymnasium", gymnasium.__version__, "numpy", numpy.__version__, "pytest", pytest.__version__)'
+    ;;
   *)
-    echo "usage: bash .ci/python-venv.sh [interop]" >&2
+    echo "usage: bash .ci/python-venv.sh [interop|python]" >&2
     exit 2
     ;;
 esac
