@@ -99,3 +99,16 @@ def test_bad_settings_raise_value_error():
         gymnasium.make("surgbench/Grinding-v0", scenario="teleop_haptic")
     with pytest.raises(ValueError, match="tracker.rate_hz"):
         gymnasium.make("surgbench/Grinding-v0", overrides={"tracker.rate_hz": 0})
+
+
+def test_the_environment_runs_on_the_rapier_backend_too():
+    # The rapier backend's episode with the built-in fixture is its run (offset mode: exact),
+    # and stays within tests/backends.rs's agreement of the reduced default's run.
+    o = {"physics.solver": "rapier"}
+    env = gymnasium.make("surgbench/Grinding-v0", scenario="paper_assisted", overrides=o)
+    info = rollout(env, ReferencePolicy(), seed=1)[2]
+    rapier = surgbench.load("paper_assisted", o).run(seed=1, repeats=1)["runs"][0]["errors"]
+    reduced = surgbench.load("paper_assisted").run(seed=1, repeats=1)["runs"][0]["errors"]
+    assert abs(info["metrics"]["errors"]["combined_mm"] - rapier["combined_mm"]) <= 1e-9
+    assert rapier["combined_mm"] != reduced["combined_mm"]
+    assert abs(rapier["combined_mm"] - reduced["combined_mm"]) <= 0.08  # its per-seed bound
