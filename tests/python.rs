@@ -63,7 +63,7 @@ fn the_python_package_builds_and_its_tests_pass() {
             "-m",
             "pip",
             "install",
-            "--quiet",
+            "--verbose",
             "--disable-pip-version-check",
             "--no-input",
             "--no-build-isolation",
@@ -79,9 +79,48 @@ fn the_python_package_builds_and_its_tests_pass() {
         String::from_utf8_lossy(&install.stdout),
         String::from_utf8_lossy(&install.stderr)
     );
+    // What the wheel's build compiled: PyO3 and the bindings at most. Anything else means
+    // `-p surgbench-py` resolved a shared crate's features otherwise than this test build did
+    // (a dev-dependency's features; see python/Cargo.toml), and a fresh clone's CI builds most
+    // of the tree twice.
+    let log = format!(
+        "{}{}",
+        String::from_utf8_lossy(&install.stdout),
+        String::from_utf8_lossy(&install.stderr)
+    );
+    let compiled: Vec<&str> = log
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("Compiling "))
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
     eprintln!(
-        "built and installed the wheel in {:.0} s",
-        started.elapsed().as_secs_f64()
+        "built and installed the wheel in {:.0} s, compiling: {}",
+        started.elapsed().as_secs_f64(),
+        if compiled.is_empty() {
+            "nothing".to_string()
+        } else {
+            compiled.join(", ")
+        }
+    );
+    let bindings = [
+        "surgbench-py",
+        "pyo3",
+        "pyo3-ffi",
+        "pyo3-build-config",
+        "pyo3-macros",
+        "pyo3-macros-backend",
+        "indoc",
+        "unindent",
+        "memoffset",
+        "target-lexicon",
+        "heck",
+    ];
+    let others: Vec<&&str> = compiled.iter().filter(|c| !bindings.contains(c)).collect();
+    assert!(
+        others.is_empty(),
+        "the wheel's build compiled {others:?} again: python/Cargo.toml must turn on the \
+         features the root package's dev-dependencies turn on in shared crates (compare \
+         `cargo tree -e features -p surgbench-py` with `cargo tree -e features,dev`)"
     );
     // From the root, so that the installed package (not python/surgbench) is imported.
     let out = Command::new(bin.join("python"))

@@ -395,6 +395,8 @@ struct Env {
     margin_m: f64,
     weight: f64,
     terminate_on_crossing: bool,
+    /// For the test of a divergence: a non-finite force on the tool at this physics step.
+    inject_nan_at_step: Option<usize>,
     state: Option<RunState>,
     /// The measurements of the paused tick and the law's commands for them.
     paused: Option<(Measurements, Commands)>,
@@ -467,8 +469,15 @@ impl Env {
 
     /// Runs on to the next tick at which the controller is due and pauses there (or to the
     /// repetition's end).
+    fn options(&self) -> RunOptions<'static> {
+        RunOptions {
+            inject_nan_at_step: self.inject_nan_at_step,
+            ..RunOptions::default()
+        }
+    }
+
     fn advance(&mut self, sum: &mut StepSum) -> Result<(), UserError> {
-        let opts = RunOptions::default();
+        let opts = self.options();
         let model = &*self.model;
         let Some(state) = self.state.as_mut() else {
             return Ok(());
@@ -591,7 +600,7 @@ impl Env {
     /// the safety boundary to `penalty_weight` on it. `obs` and `reference` are the buffers
     /// the observation and the law's action are written into.
     #[new]
-    #[pyo3(signature = (scenario, obs, reference, action="offset", max_offset_mm=1.0, penalty_margin_mm=1.0, penalty_weight=1.0, terminate_on_crossing=true))]
+    #[pyo3(signature = (scenario, obs, reference, action="offset", max_offset_mm=1.0, penalty_margin_mm=1.0, penalty_weight=1.0, terminate_on_crossing=true, inject_nan_at_step=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: &Scenario,
@@ -602,6 +611,7 @@ impl Env {
         penalty_margin_mm: f64,
         penalty_weight: f64,
         terminate_on_crossing: bool,
+        inject_nan_at_step: Option<usize>,
     ) -> PyResult<Env> {
         let mode = match action {
             "offset" => ActionMode::Offset,
@@ -636,6 +646,7 @@ impl Env {
             margin_m: penalty_margin_mm * 1e-3,
             weight: penalty_weight,
             terminate_on_crossing,
+            inject_nan_at_step,
             state: None,
             paused: None,
             tracker: None,
@@ -716,6 +727,11 @@ impl Env {
         a1: f64,
         a2: f64,
     ) -> PyResult<(f64, bool, bool, f64, f64)> {
+        if ![a0, a1, a2].iter().all(|x| x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "action = [{a0}, {a1}, {a2}]: must be finite numbers (mm)"
+            )));
+        }
         let Some((_, law)) = self.paused.take() else {
             return Err(PyRuntimeError::new_err(
                 "step() after the episode ended: call reset() first",
@@ -728,7 +744,7 @@ impl Env {
             ..Default::default()
         };
         let model = self.model.clone();
-        let opts = RunOptions::default();
+        let opts = self.options();
         let mut acted = match self.state.as_mut() {
             Some(state) => state.act(&model, &opts, &mut sum, Some(cmd)),
             None => Ok(()),

@@ -89,6 +89,12 @@ class Trace:
         }
 
 
+def _check_seed(seed) -> None:
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                             or not 0 <= seed < 2**64):
+        raise ValueError(f"seed = {seed!r}: must be an integer 0 ≤ seed ≤ 2⁶⁴ − 1")
+
+
 class Scenario:
     """A loaded, validated and compiled scenario (``surgbench.load``)."""
 
@@ -137,11 +143,13 @@ class Scenario:
                     f"seeds = {seeds[:5]}…: must be consecutive integers (repetition k runs seed + k)"
                 )
             seed, repeats = seeds[0], len(seeds)
+        _check_seed(seed)
         return json.loads(self._native.run_json(seed, repeats))
 
     def trace(self, seed: Optional[int] = None) -> Trace:
         """Runs one repetition (``seed``, the scenario's first by default) and returns its
         per-step arrays and tracker frames (``Trace``)."""
+        _check_seed(seed)
         metrics, steps, tracker = self._native.trace_raw(seed)
         return Trace(json.loads(metrics), _arrays(steps), _arrays(tracker))
 

@@ -56,7 +56,15 @@ class GrindingEnv(gym.Env):
         penalty_weight: float = 1.0,
         terminate_on_crossing: bool = True,
         reuse_obs: bool = False,
+        render_mode: Optional[str] = None,
+        _inject_nan_at_step: Optional[int] = None,
     ):
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode = {render_mode!r}: the environment does not render; record a run "
+                "with `surgbench run SCENARIO --seed S --repeats 1 --record out.rrd` and open it in rerun"
+            )
+        self.render_mode = None
         self.scenario = load(scenario, overrides)
         # The buffers the native environment writes into (numpy views them): the observation's
         # fixed part and the path's points.
@@ -65,7 +73,7 @@ class GrindingEnv(gym.Env):
         self._ref_buf = bytearray(24)
         self._native = _native.Env(self.scenario._native, self._obs_buf, self._ref_buf, action,
                                    max_offset_mm, penalty_margin_mm, penalty_weight,
-                                   terminate_on_crossing)
+                                   terminate_on_crossing, _inject_nan_at_step)
         names = list(self._native.obs_names)
         self._obs = np.frombuffer(self._obs_buf, dtype=np.float64)
         self._ref = np.frombuffer(self._ref_buf, dtype=np.float64)
@@ -75,7 +83,6 @@ class GrindingEnv(gym.Env):
         lo, hi = self._native.action_bounds
         self.action_space = gym.spaces.Box(np.array(lo), np.array(hi), dtype=np.float64)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(len(names),), dtype=np.float64)
-        self._running = False
 
     def _observation(self) -> np.ndarray:
         return self._obs if self.reuse_obs else self._obs.copy()
@@ -85,7 +92,6 @@ class GrindingEnv(gym.Env):
         sim_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
         self._native.reset(sim_seed)
         self.sim_seed = sim_seed
-        self._running = True
         return self._observation(), {"reference_action": self._ref.copy(), "seed": sim_seed}
 
     def step(self, action):
@@ -93,7 +99,6 @@ class GrindingEnv(gym.Env):
         reward, terminated, truncated, error, clearance = self._native.step(a[0], a[1], a[2])
         info = {"reference_action": self._ref.copy(), "error_mm": error, "clearance_mm": clearance}
         if terminated or truncated:
-            self._running = False
             result = self._native.result_json()
             if result is not None:
                 import json

@@ -112,3 +112,18 @@ def test_the_environment_runs_on_the_rapier_backend_too():
     assert abs(info["metrics"]["errors"]["combined_mm"] - rapier["combined_mm"]) <= 1e-9
     assert rapier["combined_mm"] != reduced["combined_mm"]
     assert abs(rapier["combined_mm"] - reduced["combined_mm"]) <= 0.08  # its per-seed bound
+
+
+def test_a_divergence_terminates_the_episode_and_says_why():
+    env = gymnasium.make("surgbench/Grinding-v0", scenario="paper_assisted", _inject_nan_at_step=500)
+    total, steps, info = rollout(env, ReferencePolicy(), seed=1)
+    assert steps <= 501 and "diverged at step 500" in info["diverged"]
+    assert "metrics" not in info  # a diverged run is never reported as a result
+
+
+def test_a_non_finite_action_is_refused():
+    env = gymnasium.make("surgbench/Grinding-v0", scenario="paper_assisted")
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0, 0.0]))
+    env.step(np.zeros(3))  # the tick is still pending: the episode goes on

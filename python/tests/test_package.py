@@ -80,3 +80,10 @@ def test_values_python_cannot_say_in_toml_are_named():
 def test_a_missing_scenario_names_the_file():
     with pytest.raises(ValueError, match="no_such_scenario"):
         surgbench.load("no_such_scenario.toml")
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5, True])
+def test_bad_seeds_raise_value_error(seed):
+    s = surgbench.load("paper_assisted")
+    with pytest.raises(ValueError, match="seed"):
+        s.run(seed=seed, repeats=1)
