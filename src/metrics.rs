@@ -44,11 +44,17 @@ pub struct PathErrors {
     pub samples: usize,
 }
 
+/// Whether a task-frame sample `x_m` along the path (m) counts in the path errors: the paper's
+/// metric takes the samples between Q₁ and Q₂, 0 ≤ x ≤ the path's length.
+pub fn on_path(x_m: f64, path_length_m: f64) -> bool {
+    (0.0..=path_length_m).contains(&x_m)
+}
+
 impl ErrorAccumulator {
     /// Adds one sample: the burr centre in the task frame (m) and the path length (m).
     /// Samples outside 0 ≤ x_s ≤ length are ignored; returns whether it counted.
     pub fn add(&mut self, task: [f64; 3], path_length_m: f64) -> bool {
-        if !(0.0..=path_length_m).contains(&task[0]) {
+        if !on_path(task[0], path_length_m) {
             return false;
         }
         let d = task[2].abs() * 1e3;

@@ -127,18 +127,7 @@ fn load_anatomy(
 /// Reads, parses and validates a scenario file, its model files included. Every error names
 /// the file; validation errors are all reported together, one per line, each with its key.
 pub fn load(file: &Path) -> Result<LoadedScenario, UserError> {
-    // A bare name of a built-in scenario (`paper_assisted`) when no such file exists.
-    let file = &crate::builtin::resolve_scenario(file)?;
-    let text = scenario::read(file).map_err(|mut e| {
-        if !file.exists() {
-            e.message += &format!(
-                " (a built-in scenario is named without a folder: {})",
-                crate::builtin::names()
-            );
-        }
-        e
-    })?;
-    parse(file, text)
+    load_with(file, &[])
 }
 
 /// [`load`] with `overrides` applied over the file's keys: each a dotted scenario key
@@ -149,17 +138,25 @@ pub fn load_with(
     file: &Path,
     overrides: &[(String, toml::Value)],
 ) -> Result<LoadedScenario, UserError> {
-    if overrides.is_empty() {
-        return load(file);
-    }
+    // A bare name of a built-in scenario (`paper_assisted`) when no such file exists.
     let file = &crate::builtin::resolve_scenario(file)?;
-    let text = scenario::read(file)?;
-    let mut doc = scenario::parse_toml(file, &text)?;
-    for (k, v) in overrides {
-        crate::validate::insert(&mut doc, k, v.clone());
+    let mut text = scenario::read(file).map_err(|mut e| {
+        if !file.exists() {
+            e.message += &format!(
+                " (a built-in scenario is named without a folder: {})",
+                crate::builtin::names()
+            );
+        }
+        e
+    })?;
+    if !overrides.is_empty() {
+        let mut doc = scenario::parse_toml(file, &text)?;
+        for (k, v) in overrides {
+            crate::validate::insert(&mut doc, k, v.clone());
+        }
+        text = toml::to_string(&doc)
+            .map_err(|e| UserError::input(format!("{}: the overrides: {e}", file.display())))?;
     }
-    let text = toml::to_string(&doc)
-        .map_err(|e| UserError::input(format!("{}: the overrides: {e}", file.display())))?;
     parse(file, text)
 }
 

@@ -526,7 +526,7 @@ impl RunState {
         observer: &mut dyn Observer,
     ) -> Result<(), UserError> {
         let measured = self.sense(model, opts)?;
-        let cmd = measured.map(|m| self.control.update(&m));
+        let cmd = measured.map(|m| self.law(&m));
         self.act(model, opts, observer, cmd)
     }
 
