@@ -206,7 +206,7 @@ impl Trace {
 impl Observer for Trace {
     fn observe(&mut self, f: &Frame<'_>) {
         let b = f.burr_task.coords * 1e3;
-        let on_path = (0.0..=self.path_len_m).contains(&f.burr_task.x);
+        let on_path = surgbench::metrics::on_path(f.burr_task.x, self.path_len_m);
         let (q, q_cmd) = (f.q * 1e3, f.q_cmd * 1e3);
         let row: [&[f64]; 10] = [
             &[f.t],
@@ -364,6 +364,24 @@ struct StepSum {
     margin_m: f64,
 }
 
+impl StepSum {
+    /// Nothing summed yet, with the penalty's margin `margin_m`.
+    fn new(margin_m: f64) -> StepSum {
+        StepSum {
+            margin_m,
+            clearance_mm: f64::INFINITY,
+            ..Default::default()
+        }
+    }
+
+    /// The means over the steps: path error (mm), the penalty's shape, and the closest
+    /// clearance (mm); `None` when no step was measured (the positioning phase).
+    fn means(&self) -> Option<(f64, f64, f64)> {
+        let n = self.n as f64;
+        (self.n > 0).then(|| (self.error_mm / n, self.near / n, self.clearance_mm))
+    }
+}
+
 impl Observer for StepSum {
     fn observe(&mut self, f: &Frame<'_>) {
         let b = f.burr_task.coords;
@@ -405,6 +423,8 @@ struct Env {
     imu: Option<ImuSample>,
     /// The registered path's points (bone-marker frame, mm), for the observation.
     path_mm: Vec<f64>,
+    /// The observation, filled at each tick and copied into `obs` (no allocation a step).
+    values: Vec<f64>,
     /// The repetition's result (JSON), once it has ended; the divergence, if it diverged.
     result: Option<String>,
     diverged: Option<String>,
@@ -467,8 +487,7 @@ impl Env {
         OBS_NAMES.len() + self.path_mm.len()
     }
 
-    /// Runs on to the next tick at which the controller is due and pauses there (or to the
-    /// repetition's end).
+    /// The run's options (the divergence test's injected NaN, if any).
     fn options(&self) -> RunOptions<'static> {
         RunOptions {
             inject_nan_at_step: self.inject_nan_at_step,
@@ -476,6 +495,8 @@ impl Env {
         }
     }
 
+    /// Runs on to the next tick at which the controller is due and pauses there (or to the
+    /// repetition's end).
     fn advance(&mut self, sum: &mut StepSum) -> Result<(), UserError> {
         let opts = self.options();
         let model = &*self.model;
@@ -501,9 +522,13 @@ impl Env {
         Ok(())
     }
 
-    /// The observation of the paused tick (zeros once the repetition has ended).
-    fn observation(&self) -> Vec<f64> {
-        let mut o = vec![0.0; self.n_obs()];
+    /// Fills `values` with the observation of the paused tick (zeros but the path once the
+    /// repetition has ended).
+    fn observe_into(&mut self) {
+        let n = self.n_obs();
+        let o = &mut self.values;
+        o.clear();
+        o.resize(n, 0.0);
         if let Some((m, _)) = &self.paused {
             o[0] = m.t;
             if let Some(tr) = &self.tracker {
@@ -524,7 +549,6 @@ impl Env {
             }
         }
         o[OBS_NAMES.len()..].copy_from_slice(&self.path_mm);
-        o
     }
 
     /// The law's command as an action (zero offsets; its slider commands in mm).
@@ -582,8 +606,9 @@ impl Env {
         Ok(())
     }
 
-    fn publish(&self, py: Python<'_>) -> PyResult<()> {
-        write_f64s(py, &self.obs, &self.observation())?;
+    fn publish(&mut self, py: Python<'_>) -> PyResult<()> {
+        self.observe_into();
+        write_f64s(py, &self.obs, &self.values)?;
         write_f64s(py, &self.reference, &self.reference_action())
     }
 }
@@ -652,6 +677,7 @@ impl Env {
             tracker: None,
             imu: None,
             path_mm: Vec::new(),
+            values: Vec::new(),
             result: None,
             diverged: None,
             obs,
@@ -709,12 +735,8 @@ impl Env {
         self.imu = None;
         self.result = None;
         self.diverged = None;
-        let mut sum = StepSum {
-            margin_m: self.margin_m,
-            clearance_mm: f64::INFINITY,
-            ..Default::default()
-        };
-        self.advance(&mut sum).map_err(py_err)?;
+        self.advance(&mut StepSum::new(self.margin_m))
+            .map_err(py_err)?;
         self.publish(py)
     }
 
@@ -738,11 +760,7 @@ impl Env {
             ));
         };
         let cmd = self.commands(&law, [a0, a1, a2]);
-        let mut sum = StepSum {
-            margin_m: self.margin_m,
-            clearance_mm: f64::INFINITY,
-            ..Default::default()
-        };
+        let mut sum = StepSum::new(self.margin_m);
         let model = self.model.clone();
         let opts = self.options();
         let mut acted = match self.state.as_mut() {
@@ -763,13 +781,8 @@ impl Env {
             }
             Err(e) => return Err(py_err(e)),
         }
-        let n = sum.n.max(1) as f64;
-        let (error, near) = (sum.error_mm / n, sum.near / n);
-        let reward = if sum.n == 0 {
-            0.0
-        } else {
-            -error - self.weight * near
-        };
+        let means = sum.means();
+        let reward = means.map_or(0.0, |(error, near, _)| -error - self.weight * near);
         terminated |= sum.crossed && self.terminate_on_crossing;
         let done = self.state.as_ref().is_none_or(|s| s.is_done(&model));
         let truncated = !terminated && done;
@@ -777,18 +790,8 @@ impl Env {
             self.finish().map_err(py_err)?;
         }
         self.publish(py)?;
-        let clearance = if sum.n == 0 {
-            f64::NAN
-        } else {
-            sum.clearance_mm
-        };
-        Ok((
-            reward,
-            terminated,
-            truncated,
-            if sum.n == 0 { f64::NAN } else { error },
-            clearance,
-        ))
+        let (error, _, clearance) = means.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+        Ok((reward, terminated, truncated, error, clearance))
     }
 
     /// The repetition's result as JSON (`run --json`'s per-repetition object), once the

@@ -35,6 +35,7 @@ stepped at the controller's rate (1 kHz in the shipped scenarios).
 
 from __future__ import annotations
 
+import json
 from typing import Any, Mapping, Optional
 
 import gymnasium as gym
@@ -101,8 +102,6 @@ class GrindingEnv(gym.Env):
         if terminated or truncated:
             result = self._native.result_json()
             if result is not None:
-                import json
-
                 info["metrics"] = json.loads(result)
             why = self._native.diverged()
             if why is not None:
